@@ -1,0 +1,211 @@
+"""Independent feasibility checks of any plan, with Pinocchio only.
+
+Nothing here uses the CasADi expressions that produced a plan: the forward dynamics are
+``pin.aba``, the kinematics ``pin.framesForwardKinematics``. Every planner's
+:class:`~hatopt.trajectory.Trajectory` goes through the same checks:
+
+* **per-interval re-integration** — the feasibility gate for the dynamics: from the plan's
+  state at each knot, integrate the interval with ``pin.aba`` and a fine RK4 step under the
+  plan's own torque interpolation, and compare with the plan's next knot;
+* **open-loop drift** — the same from the start over the whole motion; reported, not gated,
+  since an open-loop arm ending near upright diverges for any plan, exact ones included;
+* **limits** sampled densely (``samples_per_interval`` per interval, at least 10) — joint
+  positions, velocities and torques, within a relative tolerance;
+* **boundary conditions** — start state, rest at the end, final gripper pose.
+
+The verdict is ``feasible`` plus a list of named violations, e.g.
+"torque joint 1 exceeds its limit 6.0 N·m by 3.3 N·m over 0.62–1.28 s".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .problem import Problem
+from .trajectory import Trajectory
+
+
+@dataclass
+class Verdict:
+    """Result of :func:`verify`: the verdict, the named violations and the measured figures."""
+
+    feasible: bool
+    violations: list[str]
+    duration_s: float
+    effort: float
+    peak_torque: list[float]
+    torque_limit: list[float]
+    peak_velocity: list[float]
+    velocity_limit: list[float]
+    final_position_error_m: float
+    final_orientation_error_rad: float
+    resim_final_position_error_m: float
+    max_interval_defect_q_rad: float
+    max_interval_defect_v_rad_s: float
+    interval_defects: list[float] = field(repr=False)
+    min_clearance_m: float | None = None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _rk4(model: pin.Model, data, q, v, tau_at, t0: float, dt: float, steps: int):
+    """Integrate q' = v, v' = aba(q, v, tau(t)) with classical RK4; tau_at(t) gives the torque."""
+    for i in range(steps):
+        t = t0 + i * dt
+        tau0, tau_half, tau1 = tau_at(t), tau_at(t + dt / 2), tau_at(t + dt)
+        k1v = pin.aba(model, data, q, v, tau0)
+        k1q = v
+        k2q = v + dt / 2 * k1v
+        k2v = pin.aba(model, data, q + dt / 2 * k1q, k2q, tau_half)
+        k3q = v + dt / 2 * k2v
+        k3v = pin.aba(model, data, q + dt / 2 * k2q, k3q, tau_half)
+        k4q = v + dt * k3v
+        k4v = pin.aba(model, data, q + dt * k3q, k4q, tau1)
+        q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, v
+
+
+def _torque_lookup(trajectory: Trajectory, times: np.ndarray):
+    """Sample tau once on a fixed grid and return an exact lookup for the RK4 stage times."""
+    table = trajectory.sample(times)["tau"]
+    index = {round(t, 12): i for i, t in enumerate(times)}
+    return lambda t: table[index[round(t, 12)]]
+
+
+def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, min_steps: int = 32):
+    """Per-interval re-integration gaps (max |Δq|, max |Δv|) between integrated and planned knots."""
+    data = model.createData()
+    knots = trajectory.knots
+    at_knots = trajectory.sample(knots)
+    gaps_q, gaps_v = [], []
+    for k in range(len(knots) - 1):
+        h = knots[k + 1] - knots[k]
+        steps = max(min_steps, math.ceil(h / rk4_step))
+        dt = h / steps
+        times = knots[k] + dt / 2 * np.arange(2 * steps + 1)
+        tau_at = _torque_lookup(trajectory, times)
+        q, v = _rk4(model, data, at_knots["q"][k], at_knots["v"][k], tau_at, knots[k], dt, steps)
+        gaps_q.append(np.max(np.abs(q - at_knots["q"][k + 1])))
+        gaps_v.append(np.max(np.abs(v - at_knots["v"][k + 1])))
+    return np.array(gaps_q), np.array(gaps_v)
+
+
+def open_loop(model: pin.Model, trajectory: Trajectory, rk4_step: float):
+    """Final state of the whole motion simulated open loop from the plan's start state."""
+    data = model.createData()
+    steps = max(1, math.ceil(trajectory.duration / rk4_step))
+    dt = trajectory.duration / steps
+    times = dt / 2 * np.arange(2 * steps + 1)
+    start = trajectory.sample([0.0])
+    return _rk4(model, data, start["q"][0], start["v"][0], _torque_lookup(trajectory, times), 0.0, dt, steps)
+
+
+def gripper_pose_error(model: pin.Model, frame: str, q, position, angle) -> tuple[float, float]:
+    """Position error (m) in the plane and orientation error (rad) of ``frame`` at ``q``."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, float))
+    placement = data.oMf[model.getFrameId(frame)]
+    goal_rotation = pin.utils.rotate("z", angle)
+    position_error = float(np.linalg.norm(placement.translation[:2] - np.asarray(position, float)))
+    orientation_error = float(np.linalg.norm(pin.log3(goal_rotation.T @ placement.rotation)))
+    return position_error, orientation_error
+
+
+def _runs(mask: np.ndarray):
+    """Start and end indices of the runs of True in a boolean array."""
+    padded = np.concatenate([[False], mask, [False]]).astype(int)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2], edges[1::2] - 1))
+
+
+def limit_violations(kind: str, unit: str, times, values, lower, upper, rel_tol: float) -> list[str]:
+    """Named violations of per-joint bounds on densely sampled values, grouped into time spans."""
+    messages = []
+    for j in range(values.shape[1]):
+        for bound, sign, word in ((upper[j], 1, "exceeds its limit"), (lower[j], -1, "falls below its limit")):
+            tolerance = rel_tol * max(abs(bound), 1.0)
+            excess = sign * (values[:, j] - bound)
+            for first, last in _runs(excess > tolerance):
+                worst = float(np.max(excess[first : last + 1]))
+                span = (f"at {times[first]:.3f} s" if first == last
+                        else f"over {times[first]:.3f}–{times[last]:.3f} s")
+                messages.append(f"{kind} joint {j + 1} {word} {bound:.4g} {unit} by {worst:.3g} {unit} {span}")
+    return messages
+
+
+def _integral(times: np.ndarray, values: np.ndarray) -> float:
+    """Trapezoidal integral over a dense grid (accurate to the sampling of the plan)."""
+    return float(np.sum(np.diff(times) * (values[1:] + values[:-1]) / 2))
+
+
+def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdict:
+    """Judge ``trajectory`` against ``problem`` on ``model`` (see the module docstring)."""
+    settings = problem.verify
+    times = trajectory.dense_times(max(settings.samples_per_interval, 10) * 4)
+    samples = trajectory.sample(times)
+    tau_max = np.asarray(model.effortLimit, float)
+    v_max = np.asarray(model.velocityLimit, float)
+
+    limit_times = trajectory.dense_times(max(settings.samples_per_interval, 10))
+    limit_samples = trajectory.sample(limit_times)
+    tol = settings.limit_rel_tol
+    violations = (
+        limit_violations("position", "rad", limit_times, limit_samples["q"], model.lowerPositionLimit,
+                         model.upperPositionLimit, tol)
+        + limit_violations("velocity", "rad/s", limit_times, limit_samples["v"], -v_max, v_max, tol)
+        + limit_violations("torque", "N·m", limit_times, limit_samples["tau"], -tau_max, tau_max, tol)
+    )
+
+    start = trajectory.sample([0.0])
+    end = trajectory.sample([trajectory.duration])
+    start_error = float(np.max(np.abs(start["q"][0] - problem.q_start)))
+    if start_error > settings.position_tol_m:
+        violations.append(f"start: q(0) differs from start.q_deg by {start_error:.3g} rad")
+    for name, value in (("start velocity", start["v"][0]), ("final velocity", end["v"][0])):
+        worst = float(np.max(np.abs(value)))
+        if worst > tol * max(float(np.max(v_max)), 1.0):
+            violations.append(f"{name} is {worst:.3g} rad/s, not at rest")
+
+    goal = problem.goal
+    position_error, orientation_error = gripper_pose_error(
+        model, goal.frame, end["q"][0], goal.position_m, problem.goal_angle_rad
+    )
+    if position_error > settings.position_tol_m:
+        violations.append(f"final pose: gripper is {position_error:.3g} m from the goal position")
+    if orientation_error > settings.orientation_tol_rad:
+        violations.append(f"final pose: gripper orientation is off by {orientation_error:.3g} rad")
+
+    gaps_q, gaps_v = interval_defects(model, trajectory, settings.rk4_step_s)
+    gaps = np.maximum(gaps_q, gaps_v)
+    for first, last in _runs(gaps > settings.defect_tol):
+        worst = float(np.max(gaps[first : last + 1]))
+        violations.append(
+            f"dynamics: re-integration gap {worst:.3g} exceeds {settings.defect_tol:g} "
+            f"on intervals {first + 1}–{last + 1}"
+        )
+
+    q_sim, _ = open_loop(model, trajectory, settings.rk4_step_s)
+    resim_error, _ = gripper_pose_error(model, goal.frame, q_sim, goal.position_m, problem.goal_angle_rad)
+
+    return Verdict(
+        feasible=not violations,
+        violations=violations,
+        duration_s=trajectory.duration,
+        effort=_integral(times, np.sum(samples["tau"] ** 2, axis=1)),
+        peak_torque=np.max(np.abs(samples["tau"]), axis=0).tolist(),
+        torque_limit=tau_max.tolist(),
+        peak_velocity=np.max(np.abs(samples["v"]), axis=0).tolist(),
+        velocity_limit=v_max.tolist(),
+        final_position_error_m=position_error,
+        final_orientation_error_rad=orientation_error,
+        resim_final_position_error_m=resim_error,
+        max_interval_defect_q_rad=float(np.max(gaps_q)),
+        max_interval_defect_v_rad_s=float(np.max(gaps_v)),
+        interval_defects=gaps.tolist(),
+    )
