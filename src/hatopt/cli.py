@@ -1,0 +1,161 @@
+"""The ``hatopt`` command line: solve, compare, workspace, validate, eom.
+
+Exit codes (``../shared/design.md``): 0 solved and feasible; 1 solved but not feasible,
+the goal impossible, or the solver failed (the report still says why); 2 bad input.
+Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from .ik import JointLimitError, UnreachableGoalError
+from .problem import ProblemError, load_problem
+
+DEFAULT_OUT = Path("results")
+EXIT_FEASIBLE, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
+
+MAX_VIOLATIONS_SHOWN = 5  # per planner on the terminal; report.md lists them all
+
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+if not out.is_terminal:
+    out.width = 120  # pipes and CI logs: keep the summary table unwrapped
+
+
+def _load(path: str):
+    try:
+        return load_problem(path)
+    except ProblemError as exc:
+        err.print(f"[bold red]error:[/] {exc}", markup=True, soft_wrap=True)
+        sys.exit(EXIT_BAD_INPUT)
+
+
+def _summary(report: dict) -> Table:
+    table = Table(title=f"{report['problem']}: {report['duration_s']:g} s, "
+                        f"{report['transcription']['intervals']} intervals")
+    for column in ("planner", "feasible", "effort N²m²s", "|τ|/limit", "solve s", "iter", "violations"):
+        table.add_column(column, justify="right" if column not in ("planner", "feasible") else "left", no_wrap=True)
+    for name, p in report["planners"].items():
+        ratio = max(t / lim for t, lim in zip(p["peak_torque"], p["torque_limit"]))
+        table.add_row(
+            name, "[green]yes[/]" if p["feasible"] else "[red]no[/]", f"{p['effort']:.4g}", f"{ratio:.2f}",
+            "—" if p.get("solve_time_s") is None else f"{p['solve_time_s']:.3f}",
+            "—" if p.get("iterations") is None else str(p["iterations"]), str(len(p["violations"])),
+        )
+    return table
+
+
+def _solve_one(path: str, out_dir: Path, plots: bool) -> tuple[int, dict | None]:
+    """Solve one problem file with a live Ipopt iteration count; return (exit code, report)."""
+    from .pipeline import solve_problem
+
+    problem = _load(path)
+    with err.status(f"{problem.name}: building the NLP…") as status:
+        def on_iteration(k: int) -> None:
+            status.update(f"{problem.name}: Ipopt iteration {k}")
+
+        try:
+            outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
+        except (UnreachableGoalError, JointLimitError) as exc:
+            err.print(f"[bold red]impossible goal:[/] {path}: {exc}", markup=True, soft_wrap=True)
+            return EXIT_INFEASIBLE, None
+    for planner, entry in outcome.report["planners"].items():
+        violations = entry["violations"]
+        for violation in violations[:MAX_VIOLATIONS_SHOWN]:
+            err.print(f"  {planner}: {violation}", soft_wrap=True)
+        if len(violations) > MAX_VIOLATIONS_SHOWN:
+            err.print(f"  {planner}: … and {len(violations) - MAX_VIOLATIONS_SHOWN} more in report.md")
+    out.print(_summary(outcome.report))
+    out.print(f"wrote {len(outcome.files)} files to {outcome.folder}/")
+    return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="hatopt")
+def main():
+    """Plan a robot arm's hat placement: IK + quintic baseline vs direct-collocation optimum."""
+
+
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False),
+              help="Write results into OUT/NAME/.")
+@click.option("--plots/--no-plots", default=True, show_default=True, help="Write the PNG plots and GIF.")
+def solve(files, out_dir, plots):
+    """Solve problem FILES with both planners, verify, and write reports and plots."""
+    codes = [_solve_one(f, Path(out_dir), plots)[0] for f in files]
+    sys.exit(max(codes))
+
+
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
+@click.option("--plots/--no-plots", default=False, show_default=True)
+def compare(files, out_dir, plots):
+    """Solve every problem in FILES and write OUT/comparison.md across problems and planners."""
+    from .files import write_text
+    from .report import comparison_markdown
+
+    reports, codes = [], []
+    for f in files:
+        code, report = _solve_one(f, Path(out_dir), plots)
+        codes.append(code)
+        if report is not None:
+            reports.append(report)
+    target = write_text(Path(out_dir) / "comparison.md", comparison_markdown(reports))
+    out.print(f"wrote {target}")
+    sys.exit(max(codes))
+
+
+@main.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
+def workspace(file, out_dir):
+    """Plot the valid workspace of FILE's arm: reachable set, brim-horizontal region, goal."""
+    from .baseline import goal_configurations
+    from .plots import plot_workspace
+
+    problem = _load(file)
+    model = problem.build_model()
+    try:
+        _, solutions = goal_configurations(problem, model)
+    except (UnreachableGoalError, JointLimitError) as exc:
+        err.print(f"note: {exc}", soft_wrap=True)
+        solutions = []
+    path = plot_workspace(problem, model, Path(out_dir) / problem.name / "workspace.png", solutions)
+    out.print(f"wrote {path}")
+
+
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the validated problem with defaults filled in.")
+def validate(files, as_json):
+    """Check problem FILES against the schema without solving."""
+    for f in files:
+        problem = _load(f)
+        if as_json:
+            out.print_json(json.dumps(problem.model_dump(mode="json")))
+        else:
+            out.print(f"{f}: ok ({problem.robot.n_joints} joints, {problem.transcription.intervals} intervals, "
+                      f"{problem.duration_s:g} s)")
+
+
+@main.command()
+@click.option("--seed", default=0, show_default=True, help="Seed of the random states compared.")
+@click.option("--states", default=5, show_default=True, type=click.IntRange(1, 10_000))
+def eom(seed, states):
+    """The tutorial's 2R equations of motion vs a consistent closed form vs Pinocchio."""
+    from .eom import report
+
+    click.echo(report(seed=seed, n_states=states))
+
+
+if __name__ == "__main__":
+    main()
