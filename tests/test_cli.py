@@ -1,0 +1,103 @@
+"""The command line as a user runs it: exit codes, messages without tracebacks, outputs."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import pytest
+
+from conftest import ROOT, run_cli
+
+HAT = ROOT / "problems" / "hat_3r.yaml"
+
+
+def _variant(tmp_path, name, old, new):
+    text = HAT.read_text()
+    assert old in text, old
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_solve_feasible_problem_exits_0_and_writes_the_contract_files(tmp_path):
+    result = run_cli("solve", HAT, "--out", tmp_path, "--no-plots")
+    assert result.returncode == 0, result.stderr
+    folder = tmp_path / "hat_3r"
+    report = json.loads((folder / "report.json").read_text())
+    for planner in ("baseline", "collocation"):
+        entry = report["planners"][planner]
+        for key in ("feasible", "violations", "duration_s", "effort", "peak_torque", "torque_limit",
+                    "final_position_error_m", "final_orientation_error_rad", "resim_final_position_error_m",
+                    "min_clearance_m", "solve_time_s", "iterations", "solver_status"):
+            assert key in entry, (planner, key)
+        header = (folder / f"trajectory_{planner}.csv").read_text().splitlines()[0]
+        assert header == "t,q1,q2,q3,v1,v2,v3,a1,a2,a3,tau1,tau2,tau3"
+    assert report["planners"]["collocation"]["feasible"] is True
+    assert "| collocation | yes |" in (folder / "report.md").read_text()
+    assert "collocation" in result.stdout
+
+
+@pytest.mark.parametrize("name, old, new, fragment", [
+    ("unknown_key", "duration_s: 2.0", "duration: 2.0", "duration (line 46): unknown key; did you mean 'duration_s'?"),
+    ("bad_length", "link_lengths_m: [0.4, 0.3, 0.1]", "link_lengths_m: [0.4, -0.3, 0.1]",
+     "robot.link_lengths_m.1 (line"),
+    ("short_list", "q_deg: [-90, 0, 0]", "q_deg: [-90, 0]", "start.q_deg: has 2 values but the arm has 3 joints"),
+    ("limits_crossed", "lower_deg: [-120, -150, -150]", "lower_deg: [-120, 160, -150]",
+     "joint 2 lower limit 160 deg is not below its upper limit 150 deg"),
+    ("start_outside", "q_deg: [-90, 0, 0]", "q_deg: [-130, 0, 0]", "joint 1 starts at -130 deg, outside its limits"),
+    ("syntax", "duration_s: 2.0", "duration_s: [2.0", "YAML syntax error (line"),
+    ("nan_duration", "duration_s: 2.0", "duration_s: .nan", "duration_s (line"),
+])
+def test_bad_input_exits_2_with_a_named_field_and_no_traceback(tmp_path, name, old, new, fragment):
+    path = _variant(tmp_path, name, old, new)
+    result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert fragment in " ".join(result.stderr.split()), result.stderr
+    assert str(path) in " ".join(result.stderr.split())
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("content, fragment", [("", "the file is empty"), ("- 1\n- 2\n", "must be a mapping")])
+def test_empty_or_non_mapping_file_exits_2(tmp_path, content, fragment):
+    path = tmp_path / "p.yaml"
+    path.write_text(content)
+    result = run_cli("validate", path)
+    assert result.returncode == 2 and fragment in result.stderr and "Traceback" not in result.stderr
+
+
+def test_unreachable_goal_exits_1_with_the_distance(tmp_path):
+    path = _variant(tmp_path, "far", "position_m: [0.0, 0.5]", "position_m: [0.0, 0.9]")
+    result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
+    assert result.returncode == 1
+    message = " ".join(result.stderr.split())
+    # wrist (0.1, 0.9) is sqrt(0.82) = 0.9055 m from the shoulder; links 1+2 reach 0.7 m
+    assert "0.206 m outside the reachable set" in message, message
+    assert "Traceback" not in result.stderr
+
+
+def test_solver_failure_exits_1(tmp_path):
+    path = _variant(tmp_path, "too_fast", "duration_s: 2.0", "duration_s: 0.2")  # keeps name: hat_3r
+    result = run_cli("solve", path, "--out", tmp_path, "--no-plots")
+    assert result.returncode == 1, result.stdout + result.stderr
+    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
+    assert report["planners"]["collocation"]["feasible"] is False
+    assert report["planners"]["collocation"]["solver_status"] != "Solve_Succeeded"
+
+
+def test_validate_and_eom_commands():
+    result = run_cli("validate", *sorted((ROOT / "problems").glob("*.yaml")))
+    assert result.returncode == 0 and "hat_3r.yaml: ok (3 joints" in result.stdout
+    result = run_cli("eom", "--states", "3")
+    assert result.returncode == 0
+    assert "NEITHER" in result.stdout
+
+
+def test_compare_writes_a_table_across_problems(tmp_path):
+    files = sorted((ROOT / "problems").glob("*.yaml"))
+    result = run_cli("compare", *files, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    table = (tmp_path / "comparison.md").read_text()
+    for f in files:
+        assert f"| {f.stem} | baseline |" in table and f"| {f.stem} | collocation | yes |" in table
