@@ -78,12 +78,34 @@ def test_unreachable_goal_exits_1_with_the_distance(tmp_path):
 
 
 def test_solver_failure_exits_1(tmp_path):
-    path = _variant(tmp_path, "too_fast", "duration_s: 2.0", "duration_s: 0.2")  # keeps name: hat_3r
+    # 0.8 s passes the velocity-limit precheck (0.772 s) but no motion meets the torque limits
+    path = _variant(tmp_path, "too_fast", "duration_s: 2.0", "duration_s: 0.8")  # keeps name: hat_3r
     result = run_cli("solve", path, "--out", tmp_path, "--no-plots")
     assert result.returncode == 1, result.stdout + result.stderr
     report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
     assert report["planners"]["collocation"]["feasible"] is False
-    assert report["planners"]["collocation"]["solver_status"] != "Solve_Succeeded"
+    assert report["planners"]["collocation"]["solver_status"] == "Infeasible_Problem_Detected"
+    assert "locally infeasible" in " ".join(result.stderr.split())
+
+
+@pytest.mark.parametrize("old, new, fragment", [
+    ("duration_s: 2.0", "duration_s: 0.5",
+     "duration_s 0.5 s is shorter than the 0.772 s the joints need to reach the goal at their velocity limits"),
+    ("torque_Nm: [12.0, 6.0, 2.0]", "torque_Nm: [12.0, 1.5, 2.0]",
+     "holding the arm and hat still at the goal (elbow-down) needs 2.18 N·m at joint 2; its limit is 1.5 N·m"),
+    # arm straight out: g (1.0·0.2 + 0.75·0.55 + 0.25·0.75 + 0.2·0.95) = 9.81 · 0.99 = 9.71 N·m at the shoulder
+    ("q_deg: [-90, 0, 0]", "q_deg: [0, 0, 0]",
+     "holding the arm and hat still at the start needs 9.71 N·m at joint 1; its limit is 9 N·m"),
+])
+def test_impossible_problems_are_diagnosed_before_the_solver(tmp_path, old, new, fragment):
+    path = _variant(tmp_path, "impossible", old, new)
+    if "start" in fragment:
+        path.write_text(path.read_text().replace("torque_Nm: [12.0, 6.0, 2.0]", "torque_Nm: [9.0, 6.0, 2.0]"))
+    result = run_cli("solve", path, "--out", tmp_path, "--no-plots")
+    assert result.returncode == 1
+    assert fragment in " ".join(result.stderr.split()), result.stderr
+    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
+    assert report["impossible"] is True and any(fragment in r for r in report["reasons"])
 
 
 def test_validate_and_eom_commands():

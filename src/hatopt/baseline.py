@@ -30,9 +30,12 @@ def goal_configurations(problem: Problem, model: pin.Model) -> tuple[IKSolution,
     return chosen, solutions
 
 
-def plan_baseline(problem: Problem, model: pin.Model) -> BaselinePlan:
-    """IK of the goal (branch by ``goal.ik_branch``) + quintic interpolation over the duration."""
-    chosen, solutions = goal_configurations(problem, model)
+def plan_baseline(problem: Problem, model: pin.Model, goal=None) -> BaselinePlan:
+    """IK of the goal (branch by ``goal.ik_branch``) + quintic interpolation over the duration.
+
+    ``goal`` is an already computed ``goal_configurations(problem, model)``, if any.
+    """
+    chosen, solutions = goal if goal is not None else goal_configurations(problem, model)
     trajectory = QuinticTrajectory(
         model, problem.q_start, chosen.q, problem.duration_s, intervals=problem.transcription.intervals
     )

@@ -61,11 +61,12 @@ def _solve_one(path: str, out_dir: Path, plots: bool) -> tuple[int, dict | None]
         def on_iteration(k: int) -> None:
             status.update(f"{problem.name}: Ipopt iteration {k}")
 
-        try:
-            outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
-        except (UnreachableGoalError, JointLimitError) as exc:
-            err.print(f"[bold red]impossible goal:[/] {path}: {exc}", markup=True, soft_wrap=True)
-            return EXIT_INFEASIBLE, None
+        outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
+    if outcome.report.get("impossible"):
+        for reason in outcome.report["reasons"]:
+            err.print(f"[bold red]impossible:[/] {path}: {reason}", markup=True, soft_wrap=True)
+        err.print(f"wrote the reasons to {outcome.folder}/report.json")
+        return EXIT_INFEASIBLE, outcome.report
     for planner, entry in outcome.report["planners"].items():
         violations = entry["violations"]
         for violation in violations[:MAX_VIOLATIONS_SHOWN]:

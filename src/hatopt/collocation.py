@@ -41,6 +41,25 @@ DEFAULT_IPOPT_OPTIONS = {
 }
 
 
+STATUS_WORDS = {  # Ipopt's return status, said in words for reports
+    "Solve_Succeeded": "converged to an optimum",
+    "Solved_To_Acceptable_Level": "converged to the acceptable (looser) tolerance only",
+    "Infeasible_Problem_Detected": "locally infeasible: Ipopt found no motion that meets every constraint",
+    "Maximum_Iterations_Exceeded": "stopped at the iteration cap (solver.max_iter)",
+    "Maximum_CpuTime_Exceeded": "stopped at the time cap",
+    "Restoration_Failed": "the restoration phase failed to find a feasible point",
+    "Search_Direction_Becomes_Too_Small": "stalled: the search direction became too small",
+    "Error_In_Step_Computation": "failed: error in the step computation",
+    "User_Requested_Stop": "interrupted by the user",
+    "Invalid_Number_Detected": "failed: NaN or infinity in a function evaluation",
+}
+
+
+def describe_status(status: str) -> str:
+    """Ipopt's status code followed by what it means."""
+    return f"{status} ({STATUS_WORDS[status]})" if status in STATUS_WORDS else status
+
+
 @dataclass
 class CollocationResult:
     """What the solve produced, also when it failed: the last iterate is kept."""

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .baseline import plan_baseline
-from .collocation import transcribe_and_solve
+from .collocation import describe_status, transcribe_and_solve
+from .diagnose import ImpossibleProblem, precheck
 from .problem import Problem
 from .report import build_report, planner_entry, write_results
 from .verify import verify
@@ -25,20 +26,26 @@ class Outcome:
     @property
     def feasible(self) -> bool:
         """True when the optimiser's plan passed every check (exit code 0 of ``hatopt solve``)."""
-        return bool(self.report["planners"]["collocation"]["feasible"])
+        return bool(self.report["planners"].get("collocation", {}).get("feasible", False))
 
 
 def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True) -> Outcome:
     """Plan ``problem`` with both planners, verify both, write everything to ``out_dir/NAME``."""
     model = problem.build_model()
-    baseline = plan_baseline(problem, model)
+    folder = Path(out_dir) / problem.name
+    try:
+        goal = precheck(problem, model)
+    except ImpossibleProblem as exc:
+        report = build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons})
+        return Outcome(report, folder, write_results(folder, report, {}))
+    baseline = plan_baseline(problem, model, goal)
     result = transcribe_and_solve(problem, model, baseline.goal_solution.q, baseline.trajectory, on_iteration)
 
     baseline_verdict = verify(problem, model, baseline.trajectory)
     optimum_verdict = verify(problem, model, result.trajectory)
     if not result.success:
         optimum_verdict.feasible = False
-        optimum_verdict.violations.insert(0, f"solver: Ipopt stopped with {result.status}")
+        optimum_verdict.violations.insert(0, f"solver: Ipopt stopped with {describe_status(result.status)}")
 
     planners = {
         "baseline": planner_entry(baseline_verdict, {
@@ -52,7 +59,6 @@ def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=Non
     }
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
     report = build_report(problem, source, planners, extra)
-    folder = Path(out_dir) / problem.name
     trajectories = {"baseline": baseline.trajectory, "collocation": result.trajectory}
     files = write_results(folder, report, trajectories)
     if plots:

@@ -94,6 +94,11 @@ def markdown(report: dict) -> str:
             f"| {p['resim_final_position_error_m']:.2g} | {p.get('solver_status', '—')} |"
         )
     lines.append("")
+    if report.get("impossible"):
+        lines.append("**No plan: the problem is impossible.**")
+        lines.append("")
+        lines.extend(f"- {reason}" for reason in report["reasons"])
+        lines.append("")
     for name, p in report["planners"].items():
         if p["violations"]:
             lines.append(f"**{name} violations**")
@@ -139,6 +144,9 @@ def comparison_markdown(reports: list[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for report in reports:
+        if report.get("impossible"):
+            lines.append(f"| {report['problem']} | — | impossible | — | — | {report['duration_s']:g} | — | — "
+                         f"| {len(report['reasons'])} |")
         for name, p in report["planners"].items():
             ratio = max(t / lim for t, lim in zip(p["peak_torque"], p["torque_limit"]))
             lines.append(
