@@ -14,6 +14,12 @@ Limits are hard: joint positions and velocities as variable bounds, torques as
 constraints on the RNEA expressions, at every node. The start state is fixed; at the end
 the arm is at rest (v = a = 0) with the gripper at the goal position and orientation.
 
+Torques as expressions or as variables, measured on hat_3r (median of 3 solves, this
+machine): with tau = RNEA(q, v, a) as expressions, 29 iterations / 116 ms at N = 50 and
+26 / 495 ms at N = 200; with tau as extra variables and RNEA(q, v, a) = tau as equality
+constraints, 32 / 122 ms and 28 / 511 ms, to the same optimum (effort equal to 1e-5).
+Solve times tie; the expression form has a third fewer variables, so it is the one kept.
+
 The objective is a weighted sum of named terms integrated by Simpson's rule (effort
 ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)²), each divided by its value on the baseline so that
 weights are dimensionless. Ipopt is warm-started from the baseline.
