@@ -37,7 +37,8 @@ import pinocchio as pin
 from .problem import Problem
 from .robots import is_planar_z
 from .symbolic import SymbolicModel
-from .trajectory import HermiteSimpsonTrajectory, Trajectory
+from .schemes import Scheme, bernstein_from_monomial, interval_polynomials, local_slices, make_scheme
+from .trajectory import PolynomialTrajectory, Trajectory
 
 DEFAULT_IPOPT_OPTIONS = {
     "tol": 1e-8,
@@ -45,6 +46,7 @@ DEFAULT_IPOPT_OPTIONS = {
     "print_level": 0,
     "sb": "yes",
 }
+
 
 
 STATUS_WORDS = {  # Ipopt's return status, said in words for reports
@@ -70,13 +72,15 @@ def describe_status(status: str) -> str:
 class CollocationResult:
     """What the solve produced, also when it failed: the last iterate is kept."""
 
-    trajectory: HermiteSimpsonTrajectory
+    trajectory: PolynomialTrajectory
     success: bool
     status: str
     iterations: int
     solve_time_s: float
     build_time_s: float
     objective: float
+    duration_s: float
+    constraint_violations: list[str] = field(default_factory=list)
     stats: dict = field(default_factory=dict, repr=False)
 
 
@@ -122,131 +126,270 @@ def pose_error(model: pin.Model, sym: SymbolicModel, frame: str, q, position, an
     return ca.vertcat(p[0] - position[0], p[1] - position[1], sin_error)
 
 
+@dataclass
+class _Block:
+    """A named group of constraints (rows: joints or components, columns: nodes or intervals)."""
+
+    name: str
+    expr: object  # CasADi (rows x cols)
+    lower: np.ndarray  # per row
+    upper: np.ndarray
+    unit: str
+    columns: str  # "node" or "interval"
+
+    @property
+    def size(self) -> int:
+        return self.expr.numel()
+
+
+class Transcription:
+    """The NLP of one problem on one mesh with one scheme: variables, constraints, objective.
+
+    Decision variables are q, v, a at every node (knots and the scheme's interior points), in
+    stage order, plus the duration T when it is free. Interval lengths are T · fractions.
+    """
+
+    def __init__(self, problem: Problem, model: pin.Model, scheme: Scheme, fractions: np.ndarray,
+                 warm_start: Trajectory, path_constraints=None):
+        self.problem, self.model, self.scheme = problem, model, scheme
+        self.fractions = np.asarray(fractions, float) / np.sum(fractions)
+        n, N, m = model.nv, len(self.fractions), len(scheme.points)
+        self.n, self.N, self.m = n, N, m
+        self.nodes = N * (m - 1) + 1
+        self.sym = SymbolicModel(model)
+        self.free_time = problem.duration_free
+        self.w = ca.SX.sym("w", 3 * n, self.nodes)
+        self.T = ca.SX.sym("T") if self.free_time else problem.duration_s
+        Q, V, A = self.w[:n, :], self.w[n : 2 * n, :], self.w[2 * n :, :]
+        self.Q, self.V, self.A = Q, V, A
+        self.tau = self.sym.rnea().map(self.nodes)(Q, V, A)
+        H = ca.repmat(ca.DM(self.fractions).T, n, 1) * self.T  # interval lengths, one column each
+        self.H = H
+        local = local_slices(m, N)
+        self.local = local
+        self.blocks: list[_Block] = []
+        self._dynamics_blocks(Q, V, A, H, local)
+        self._limit_blocks(Q, V, A, H, local)
+        pose = pose_error(model, self.sym, problem.goal.frame, Q[:, -1], problem.goal.position_m,
+                          problem.goal_angle_rad)
+        self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
+                                  "m or rad", "node"))
+        if path_constraints is not None:
+            self._path_blocks(*path_constraints)
+        self._bounds()
+        self._warm_start(warm_start)
+        self._objective()
+
+    def _dynamics_blocks(self, Q, V, A, H, local):
+        q = [Q[:, sl] for sl in local]
+        v = [V[:, sl] for sl in local]
+        a = [A[:, sl] for sl in local]
+        for i, defect in enumerate(self.scheme.defects(q, v, a, H)):
+            self.blocks.append(_Block(f"collocation {i + 1}", defect, np.zeros(self.n), np.zeros(self.n),
+                                      "rad or rad/s", "interval"))
+        if not self.scheme.dynamic[0] and self.N > 1:
+            # Radau's accelerations (and torques) are polynomials per interval that may jump at the
+            # knots; keeping them continuous makes the jerk term mean the same for every scheme
+            a_coefs = [sum(self.scheme.control[i, p] * a[i] for i in range(1, self.m)) for p in
+                       range(self.scheme.control.shape[1])]
+            start, end = a_coefs[0][:, 1:], sum(a_coefs)[:, :-1]
+            self.blocks.append(_Block("acceleration continuity", start - end, np.zeros(self.n), np.zeros(self.n),
+                                      "rad/s²", "interval"))
+        dynamic_nodes = self.dynamic_nodes()
+        tau_max = np.asarray(self.model.effortLimit, float)
+        self.blocks.append(_Block("torque", self.tau[:, dynamic_nodes], -tau_max, tau_max, "N·m", "node"))
+
+    def _path_blocks(self, function, names, lower: float):
+        """Path constraints g(q) >= lower at every node (the caller's lower bound carries a guard
+        for what happens between the nodes, which the verifier checks densely)."""
+        self.path_constraint_names = names
+        bound = (np.full(len(names), lower), np.full(len(names), np.inf))
+        self.blocks.append(_Block("clearance", function.map(self.nodes)(self.Q), *bound, "m", "node"))
+
+    def dynamic_nodes(self) -> list[int]:
+        """Global node indices that carry an acceleration and a torque."""
+        nodes = {k * (self.m - 1) + i for k in range(self.N) for i in range(self.m) if self.scheme.dynamic[i]}
+        return sorted(nodes)
+
+    def _limit_blocks(self, Q, V, A, H, local):
+        # Limits hold between the nodes too: each interpolant is a polynomial, and a polynomial on
+        # [0, 1] stays within the convex hull of its Bernstein (Bezier) coefficients, so bounding
+        # those (linear in q, v, a and tau) bounds the whole curve. It also removes the ringing of
+        # accelerations (Hermite–Simpson's a_k = c, a_m = -c/2) along arcs where a bound is active.
+        model = self.model
+        v_max = np.asarray(model.velocityLimit, float)
+        tau_max = np.asarray(model.effortLimit, float)
+        polys = interval_polynomials(self.scheme, Q, V, A, self.tau, H)
+        limits = {"position": ("q", model.lowerPositionLimit, model.upperPositionLimit, "rad"),
+                  "velocity": ("v", -v_max, v_max, "rad/s"), "torque": ("tau", -tau_max, tau_max, "N·m")}
+        for kind, (key, lower, upper, unit) in limits.items():
+            coefs = polys[key]
+            degree = len(coefs) - 1
+            bernstein = bernstein_from_monomial(degree)
+            first = 0 if (key == "tau" and not self.scheme.dynamic[0]) else 1
+            for j in range(first, degree):  # the last coefficient is the node value at s = 1
+                point = sum(bernstein[j, p] * coefs[p] for p in range(degree + 1) if bernstein[j, p] != 0)
+                self.blocks.append(_Block(f"{kind} between nodes", point, np.asarray(lower), np.asarray(upper),
+                                          unit, "interval"))
+
+    def _bounds(self):
+        n, model, problem = self.n, self.model, self.problem
+        v_max = np.asarray(model.velocityLimit, float)
+        lbx = np.empty((3 * n, self.nodes))
+        ubx = np.empty((3 * n, self.nodes))
+        lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
+        lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
+        lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf
+        lbx[:n, 0] = ubx[:n, 0] = problem.q_start
+        lbx[n : 2 * n, 0] = ubx[n : 2 * n, 0] = 0.0  # start at rest
+        lbx[n:, -1] = ubx[n:, -1] = 0.0  # end at rest: v = a = 0
+        if not self.scheme.dynamic[0]:
+            lbx[2 * n :, 0] = ubx[2 * n :, 0] = 0.0  # no acceleration lives at t = 0 in this scheme
+        self.lbx, self.ubx = lbx, ubx
+
+    def node_times(self, duration: float) -> np.ndarray:
+        """Times of every node for a given duration."""
+        knots = np.concatenate([[0.0], np.cumsum(self.fractions)]) * duration
+        h = np.diff(knots)
+        inner = (knots[:-1, None] + h[:, None] * self.scheme.points[None, :-1]).ravel()
+        return np.concatenate([inner, knots[-1:]])
+
+    def _warm_start(self, warm_start: Trajectory):
+        guess = warm_start.sample(self.node_times(warm_start.duration))
+        x0 = np.vstack([guess["q"].T, guess["v"].T, guess["a"].T])
+        self.x0 = np.clip(x0, self.lbx, self.ubx)
+        self.T0 = warm_start.duration
+
+    def variables(self):
+        x = ca.vec(self.w)
+        return ca.vertcat(x, self.T) if self.free_time else x
+
+    def _objective(self):
+        # each cost term is divided by its value on the warm start (the baseline), so the weights
+        # compare terms in proportion to the textbook motion whatever the units and limits
+        terms = self.cost_terms()
+        weights = self.problem.objective.model_dump()
+        if self.free_time:  # minimum time: T, plus the other terms scaled down as a regulariser
+            weights = {name: value * weights["free_time_regulariser"] for name, value in weights.items()}
+            weights["time"] = 1.0
+        x0 = self.initial_guess()
+        at_guess = ca.Function("terms", [self.variables()], list(terms.values()))(x0)
+        objective = 0
+        for (name, term), value in zip(terms.items(), at_guess):
+            if name in weights and weights[name]:
+                objective += weights[name] * term / max(float(value), 1e-12)
+        self.objective = objective
+
+    def initial_guess(self):
+        x0 = ca.vec(self.x0)
+        return ca.vertcat(x0, self.T0) if self.free_time else x0
+
+    def cost_terms(self) -> dict:
+        """The named integrals by the scheme's quadrature: effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T."""
+        weights = self.scheme.weights
+        h_row = self.H[0, :]
+
+        def quadrature(values):
+            squares = ca.sum1(values**2)
+            return sum(weights[i] * ca.sum2(h_row * squares[:, sl]) for i, sl in enumerate(self.local) if weights[i])
+
+        a_coefs = interval_polynomials(self.scheme, self.Q, self.V, self.A, self.tau, self.H)["a"]
+        # jerk = (da/ds) / h; ∫ jerk² dt = Σ_k ∫_0^1 (da/ds)² ds / h_k, exact by Gauss–Legendre
+        degree = len(a_coefs) - 1
+        jerk = 0
+        if degree >= 1:
+            nodes, gauss_w = np.polynomial.legendre.leggauss(degree)
+            for s, wg in zip((nodes + 1) / 2, gauss_w / 2):
+                slope = sum(p * a_coefs[p] * s ** (p - 1) for p in range(1, degree + 1))
+                jerk += wg * ca.sum2(ca.sum1(slope**2) / h_row)
+        return {"effort": quadrature(self.tau), "power": quadrature(self.tau * self.V), "jerk": jerk,
+                "time": self.T if self.free_time else ca.DM(0)}
+
+    def constraints(self):
+        g = ca.vertcat(*[ca.vec(b.expr) for b in self.blocks])
+        lbg = np.concatenate([np.repeat(b.lower[:, None], b.expr.shape[1], 1).ravel("F") for b in self.blocks])
+        ubg = np.concatenate([np.repeat(b.upper[:, None], b.expr.shape[1], 1).ravel("F") for b in self.blocks])
+        return g, lbg, ubg
+
+    def violations(self, g_value: np.ndarray, tol: float) -> list[str]:
+        """Constraints violated at a point, grouped by name, row and node/interval span."""
+        messages, offset = [], 0
+        for block in self.blocks:
+            rows, cols = block.expr.shape
+            values = np.asarray(g_value[offset : offset + rows * cols]).reshape((rows, cols), order="F")
+            offset += rows * cols
+            excess = np.maximum(values - block.upper[:, None], block.lower[:, None] - values)
+            for r in range(rows):
+                bad = np.flatnonzero(excess[r] > tol)
+                if bad.size:
+                    label = self._component_name(block, r) if block.name in ("final pose", "clearance") \
+                        else f"joint {r + 1}"
+                    span = f"{bad[0] + 1}" if bad.size == 1 else f"{bad[0] + 1}–{bad[-1] + 1}"
+                    messages.append(f"{block.name} {label}, {block.columns}s {span}, by up to "
+                                    f"{excess[r, bad].max():.3g} {block.unit}")
+        return messages
+
+    def _component_name(self, block, row):
+        if block.name == "final pose":
+            return ("x", "y", "orientation")[row]
+        return self.path_constraint_names[row]
+
+    def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:
+        """The plan at a point of the NLP, as the polynomials the scheme implies."""
+        n = self.n
+        duration = float(x[-1]) if self.free_time else float(self.problem.duration_s)
+        w = np.asarray(x[: 3 * n * self.nodes]).reshape((3 * n, self.nodes), order="F")
+        Q, V, A = w[:n], w[n : 2 * n], w[2 * n :]
+        tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))
+        knots = np.concatenate([[0.0], np.cumsum(self.fractions)]) * duration
+        return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
+
+
 def transcribe_and_solve(
     problem: Problem,
     model: pin.Model,
-    q_goal_guess: np.ndarray,
     warm_start: Trajectory,
     on_iteration=None,
+    fractions: np.ndarray | None = None,
+    path_constraints=None,
 ) -> CollocationResult:
-    """Build the Hermite–Simpson NLP of ``problem`` and solve it with Ipopt."""
+    """Build the collocation NLP of ``problem`` (scheme and mesh from the file) and solve it with Ipopt."""
     t_build = time.perf_counter()
-    n = model.nv
-    N = problem.transcription.intervals
-    T = problem.duration_s
-    h = T / N
-    nodes = 2 * N + 1
-    sym = SymbolicModel(model)
-
-    w = ca.SX.sym("w", 3 * n, nodes)
-    Q, V, A = w[:n, :], w[n : 2 * n, :], w[2 * n :, :]
-    tau = sym.rnea().map(nodes)(Q, V, A)
-
-    lo, mid, hi = slice(0, nodes - 1, 2), slice(1, nodes, 2), slice(2, nodes, 2)
-    defects = [
-        Q[:, mid] - (Q[:, lo] + Q[:, hi]) / 2 - h / 8 * (V[:, lo] - V[:, hi]),
-        V[:, mid] - (V[:, lo] + V[:, hi]) / 2 - h / 8 * (A[:, lo] - A[:, hi]),
-        Q[:, hi] - Q[:, lo] - h / 6 * (V[:, lo] + 4 * V[:, mid] + V[:, hi]),
-        V[:, hi] - V[:, lo] - h / 6 * (A[:, lo] + 4 * A[:, mid] + A[:, hi]),
-    ]
-    tau_max = np.asarray(model.effortLimit, float)
-    v_max = np.asarray(model.velocityLimit, float)
-    g_parts = [ca.vec(d) for d in defects] + [ca.vec(tau)]
-    g_lb = [np.zeros(4 * n * N), -np.tile(tau_max, nodes)]
-    g_ub = [np.zeros(4 * n * N), np.tile(tau_max, nodes)]
-    # Limits hold between the nodes too: the interpolants the plan implies (trajectory.py) are
-    # polynomials, and a polynomial stays within the convex hull of its Bezier control points,
-    # so bounding those (linear in q, v, a and tau) bounds the whole curve. This also removes
-    # Hermite–Simpson's ringing (a_k = c, a_m = -c/2) along arcs where a velocity bound is active.
-    bezier = {
-        "position": (Q[:, lo] + h / 3 * V[:, lo], Q[:, hi] - h / 3 * V[:, hi]),
-        "velocity": (V[:, lo] + h / 3 * A[:, lo], V[:, hi] - h / 3 * A[:, hi]),
-        "torque": (2 * tau[:, mid] - (tau[:, lo] + tau[:, hi]) / 2,),
-    }
-    bounds = {
-        "position": (model.lowerPositionLimit, model.upperPositionLimit),
-        "velocity": (-v_max, v_max),
-        "torque": (-tau_max, tau_max),
-    }
-    for kind, points in bezier.items():
-        for point in points:
-            g_parts.append(ca.vec(point))
-            g_lb.append(np.tile(bounds[kind][0], N))
-            g_ub.append(np.tile(bounds[kind][1], N))
-    pose = pose_error(model, sym, problem.goal.frame, Q[:, -1], problem.goal.position_m, problem.goal_angle_rad)
-    g_parts.append(pose)
-    g_lb.append(np.zeros(pose.shape[0]))
-    g_ub.append(np.zeros(pose.shape[0]))
-
-
-    lbx = np.empty((3 * n, nodes))
-    ubx = np.empty((3 * n, nodes))
-    lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
-    lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
-    lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf
-    lbx[:n, 0] = ubx[:n, 0] = problem.q_start
-    lbx[n:, 0] = -np.inf
-    ubx[n:, 0] = np.inf
-    lbx[n : 2 * n, 0] = ubx[n : 2 * n, 0] = 0.0  # start at rest
-    lbx[n:, -1] = ubx[n:, -1] = 0.0  # end at rest: v = a = 0
-
-    node_times = np.linspace(0.0, T, nodes)
-    guess = warm_start.sample(node_times)
-    x0 = np.vstack([guess["q"].T, guess["v"].T, guess["a"].T])
-    x0 = np.clip(x0, lbx, ubx)
-
-    # each cost term is divided by its value on the warm start (the baseline), so the weights
-    # compare terms in proportion to the textbook motion whatever the units and limits
-    terms = cost_terms(tau, V, A, h)
-    weights = problem.objective.model_dump()
-    at_guess = ca.Function("terms", [w], list(terms.values()))(x0)
-    objective = 0
-    for (name, term), value in zip(terms.items(), at_guess):
-        if weights[name]:
-            objective += weights[name] * term / max(float(value), 1e-12)
-
-    g = ca.vertcat(*g_parts)
+    settings = problem.transcription
+    scheme = make_scheme(settings.method, settings.degree)
+    if fractions is None:
+        fractions = np.full(settings.intervals, 1.0 / settings.intervals)
+    nlp = Transcription(problem, model, scheme, fractions, warm_start, path_constraints)
+    g, lbg, ubg = nlp.constraints()
+    x = nlp.variables()
+    lbx, ubx = ca.vec(nlp.lbx), ca.vec(nlp.ubx)
+    if nlp.free_time:
+        low, high = problem.duration_bounds_s
+        lbx, ubx = ca.vertcat(lbx, low), ca.vertcat(ubx, high)
     options = {**DEFAULT_IPOPT_OPTIONS, "max_iter": problem.solver.max_iter, **problem.solver.ipopt}
     nlp_options = {"ipopt": options, "print_time": False, "record_time": True}
     if on_iteration is not None:
-        counter = _IterationCounter(w.numel(), g.shape[0], on_iteration)
-        nlp_options["iteration_callback"] = counter
-    solver = ca.nlpsol("hat_placement", "ipopt", {"x": ca.vec(w), "f": objective, "g": g}, nlp_options)
+        nlp_options["iteration_callback"] = _IterationCounter(x.numel(), g.shape[0], on_iteration)
+    solver = ca.nlpsol("hat_placement", "ipopt", {"x": x, "f": nlp.objective, "g": g}, nlp_options)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()
-    sol = solver(x0=ca.vec(x0), lbx=ca.vec(lbx), ubx=ca.vec(ubx),
-                 lbg=np.concatenate(g_lb), ubg=np.concatenate(g_ub))
+    sol = solver(x0=nlp.initial_guess(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     solve_time = time.perf_counter() - t_solve
     stats = solver.stats()
-
-    x = np.array(sol["x"]).reshape((3 * n, nodes), order="F")
-    tau_value = np.array(sym.rnea().map(nodes)(x[:n], x[n : 2 * n], x[2 * n :]))
-    trajectory = HermiteSimpsonTrajectory(
-        knots=np.linspace(0.0, T, N + 1), q=x[:n].T, v=x[n : 2 * n].T, a=x[2 * n :].T, tau=tau_value.T
-    )
+    x_value = np.array(sol["x"]).ravel()
+    success = bool(stats.get("success", False))
+    violations = [] if success else nlp.violations(np.array(sol["g"]).ravel(), 1e-6)
+    trajectory = nlp.trajectory(x_value)
     return CollocationResult(
         trajectory=trajectory,
-        success=bool(stats.get("success", False)),
+        success=success,
         status=str(stats.get("return_status", "unknown")),
         iterations=int(stats.get("iter_count", -1)),
         solve_time_s=solve_time,
         build_time_s=build_time,
         objective=float(sol["f"]),
+        duration_s=trajectory.duration,
+        constraint_violations=violations,
         stats=stats,
     )
-
-
-def _simpson(values, h):
-    """Simpson's rule of a (rows x 2N+1) node sequence over all intervals, summed over rows."""
-    squares = ca.sum1(values**2)
-    return h / 6 * (ca.sum2(squares[:, 0:-1:2]) + 4 * ca.sum2(squares[:, 1::2]) + ca.sum2(squares[:, 2::2]))
-
-
-def cost_terms(tau, V, A, h) -> dict:
-    """The named cost integrals: effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)²."""
-    a_lo, a_mid, a_hi = A[:, 0:-1:2], A[:, 1::2], A[:, 2::2]
-    # a(t) is quadratic per interval, so the jerk is linear: Simpson on its end and mid values is exact
-    jerk_lo, jerk_mid, jerk_hi = (-3 * a_lo + 4 * a_mid - a_hi) / h, (a_hi - a_lo) / h, (a_lo - 4 * a_mid + 3 * a_hi) / h
-    jerk = h / 6 * (ca.sum2(ca.sum1(jerk_lo**2)) + 4 * ca.sum2(ca.sum1(jerk_mid**2)) + ca.sum2(ca.sum1(jerk_hi**2)))
-    return {"effort": _simpson(tau, h), "power": _simpson(tau * V, h), "jerk": jerk}

@@ -6,9 +6,9 @@ re-integrates each interval on its own). Two kinds exist:
 
 * :class:`QuinticTrajectory` — the baseline: a quintic rest-to-rest polynomial per joint,
   torques by exact inverse dynamics (``pin.rnea``) at any time;
-* :class:`HermiteSimpsonTrajectory` — a direct-collocation plan: values at knots and interval
-  midpoints, interpolated the way Hermite–Simpson implies (q and v cubic Hermite, a and tau
-  quadratic through knot, midpoint, knot).
+* :class:`PolynomialTrajectory` — a direct-collocation plan: per interval, the polynomials
+  the transcription implies (for Hermite–Simpson q and v cubic Hermite, a and tau
+  quadratic through knot, midpoint and knot).
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
+from .schemes import interval_polynomials
 
 
 class Trajectory:
@@ -32,6 +34,14 @@ class Trajectory:
     def sample(self, t) -> dict[str, np.ndarray]:
         """q, v, a, tau at the times ``t`` (a 1-D array)."""
         raise NotImplementedError
+
+    def sample_interval(self, k: int, t) -> dict[str, np.ndarray]:
+        """Like :meth:`sample`, with every time taken in interval ``k`` (its own ends included).
+
+        At a knot a plan's torque may jump (Radau, trapezoidal controls are piecewise
+        polynomials); integrating interval k needs its own side of the jump.
+        """
+        return self.sample(t)
 
     def dense_times(self, per_interval: int) -> np.ndarray:
         """``per_interval`` uniform samples in every interval plus the final time."""
@@ -84,37 +94,43 @@ def _locate(knots: np.ndarray, t: np.ndarray):
 
 
 @dataclass
-class HermiteSimpsonTrajectory(Trajectory):
-    """A Hermite–Simpson collocation plan: arrays of shape (2N+1, n) at knots and midpoints.
+class PolynomialTrajectory(Trajectory):
+    """A collocation plan: per interval, polynomials in s = (t - t_k) / h_k for q, v, a and tau.
 
-    Row 2k is knot k, row 2k+1 the midpoint of interval k. Between knots, q(t) is the cubic
-    Hermite through (q, v) at both knots, v(t) the cubic Hermite through (v, a), and a(t) and
-    tau(t) the quadratics through knot, midpoint and knot — the interpolation the
-    transcription's constraints imply.
+    ``coefficients[name]`` has shape (N, degree + 1, n): ascending powers of s. They are the
+    interpolation the transcription implies (see ``schemes``), e.g. for Hermite–Simpson q and
+    v cubic Hermite, a and tau quadratic through knot, midpoint and knot.
     """
 
     knots: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    tau: np.ndarray
+    coefficients: dict
     planner: str = "collocation"
+
+    @classmethod
+    def from_nodes(cls, scheme, knots, Q, V, A, tau, planner: str = "collocation") -> "PolynomialTrajectory":
+        """The plan a scheme implies from values at its nodes ((n x nodes) arrays)."""
+        n, N = Q.shape[0], len(knots) - 1
+        H = np.tile(np.diff(knots), (n, 1))
+        polys = interval_polynomials(scheme, Q, V, A, tau, H)
+        coefficients = {name: np.stack([np.broadcast_to(np.asarray(c, float), (n, N)) for c in coefs])
+                        .transpose(2, 0, 1) for name, coefs in polys.items()}
+        return cls(knots=np.asarray(knots, float), coefficients=coefficients, planner=planner)
 
     def sample(self, t) -> dict[str, np.ndarray]:
         t = np.atleast_1d(np.asarray(t, float))
-        k, s, h = _locate(self.knots, t)
-        s, h = s[:, None], h[:, None]
-        lo, mid, hi = 2 * k, 2 * k + 1, 2 * k + 2
+        k, s, _ = _locate(self.knots, t)
+        return self._evaluate(k, s)
 
-        def hermite(x, dx):
-            h00 = 2 * s**3 - 3 * s**2 + 1
-            h10 = s**3 - 2 * s**2 + s
-            h01 = -2 * s**3 + 3 * s**2
-            h11 = s**3 - s**2
-            return h00 * x[lo] + h10 * h * dx[lo] + h01 * x[hi] + h11 * h * dx[hi]
+    def sample_interval(self, k: int, t) -> dict[str, np.ndarray]:
+        t = np.atleast_1d(np.asarray(t, float))
+        h = self.knots[k + 1] - self.knots[k]
+        return self._evaluate(np.full(t.shape, k), (t - self.knots[k]) / h)
 
-        def quadratic(y):
-            return 2 * (s - 0.5) * (s - 1) * y[lo] - 4 * s * (s - 1) * y[mid] + 2 * s * (s - 0.5) * y[hi]
-
-        return {"q": hermite(self.q, self.v), "v": hermite(self.v, self.a), "a": quadratic(self.a),
-                "tau": quadratic(self.tau)}
+    def _evaluate(self, k: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
+        out = {}
+        for name, coef in self.coefficients.items():
+            value = coef[k, -1]
+            for power in range(coef.shape[1] - 2, -1, -1):
+                value = value * s[:, None] + coef[k, power]
+            out[name] = value
+        return out
