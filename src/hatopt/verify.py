@@ -47,17 +47,22 @@ class Verdict:
     max_interval_defect_q_rad: float
     max_interval_defect_v_rad_s: float
     interval_defects: list[float] = field(repr=False)
+    max_dynamics_residual_Nm: float = 0.0
+    dynamics_residuals_Nm: list[float] = field(default_factory=list, repr=False)
     min_clearance_m: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def _rk4(model: pin.Model, data, q, v, tau_at, t0: float, dt: float, steps: int):
-    """Integrate q' = v, v' = aba(q, v, tau(t)) with classical RK4; tau_at(t) gives the torque."""
-    for i in range(steps):
-        t = t0 + i * dt
-        tau0, tau_half, tau1 = tau_at(t), tau_at(t + dt / 2), tau_at(t + dt)
+def _rk4(model: pin.Model, data, q, v, taus: np.ndarray, dt: float):
+    """Integrate q' = v, v' = aba(q, v, tau) with classical RK4.
+
+    ``taus`` holds the torque at every half step (2·steps + 1 rows): the plan's own torque
+    interpolation sampled at each RK4 stage time.
+    """
+    for i in range((len(taus) - 1) // 2):
+        tau0, tau_half, tau1 = taus[2 * i], taus[2 * i + 1], taus[2 * i + 2]
         k1v = pin.aba(model, data, q, v, tau0)
         k1q = v
         k2q = v + dt / 2 * k1v
@@ -71,11 +76,13 @@ def _rk4(model: pin.Model, data, q, v, tau_at, t0: float, dt: float, steps: int)
     return q, v
 
 
-def _torque_lookup(trajectory: Trajectory, times: np.ndarray):
-    """Sample tau once on a fixed grid and return an exact lookup for the RK4 stage times."""
-    table = trajectory.sample(times)["tau"]
-    index = {round(t, 12): i for i, t in enumerate(times)}
-    return lambda t: table[index[round(t, 12)]]
+def _integrate_interval(model, data, trajectory: Trajectory, k: int, q, v, rk4_step: float, min_steps: int):
+    """Integrate interval ``k`` from (q, v) under the plan's own torque on that interval."""
+    t0, t1 = trajectory.knots[k], trajectory.knots[k + 1]
+    steps = max(min_steps, math.ceil((t1 - t0) / rk4_step))
+    dt = (t1 - t0) / steps
+    taus = trajectory.sample_interval(k, t0 + dt / 2 * np.arange(2 * steps + 1))["tau"]
+    return _rk4(model, data, q, v, taus, dt)
 
 
 def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, min_steps: int = 32):
@@ -85,12 +92,8 @@ def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, 
     at_knots = trajectory.sample(knots)
     gaps_q, gaps_v = [], []
     for k in range(len(knots) - 1):
-        h = knots[k + 1] - knots[k]
-        steps = max(min_steps, math.ceil(h / rk4_step))
-        dt = h / steps
-        times = knots[k] + dt / 2 * np.arange(2 * steps + 1)
-        tau_at = _torque_lookup(trajectory, times)
-        q, v = _rk4(model, data, at_knots["q"][k], at_knots["v"][k], tau_at, knots[k], dt, steps)
+        q, v = _integrate_interval(model, data, trajectory, k, at_knots["q"][k], at_knots["v"][k], rk4_step,
+                                   min_steps)
         gaps_q.append(np.max(np.abs(q - at_knots["q"][k + 1])))
         gaps_v.append(np.max(np.abs(v - at_knots["v"][k + 1])))
     return np.array(gaps_q), np.array(gaps_v)
@@ -99,11 +102,32 @@ def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, 
 def open_loop(model: pin.Model, trajectory: Trajectory, rk4_step: float):
     """Final state of the whole motion simulated open loop from the plan's start state."""
     data = model.createData()
-    steps = max(1, math.ceil(trajectory.duration / rk4_step))
-    dt = trajectory.duration / steps
-    times = dt / 2 * np.arange(2 * steps + 1)
     start = trajectory.sample([0.0])
-    return _rk4(model, data, start["q"][0], start["v"][0], _torque_lookup(trajectory, times), 0.0, dt, steps)
+    q, v = start["q"][0], start["v"][0]
+    for k in range(len(trajectory.knots) - 1):
+        q, v = _integrate_interval(model, data, trajectory, k, q, v, rk4_step, 1)
+    return q, v
+
+
+PROBE_POINTS = (0.125, 0.375, 0.625, 0.875)  # fractions of an interval, between the nodes of every scheme
+
+
+def residual_estimate(model: pin.Model, trajectory: Trajectory) -> np.ndarray:
+    """Per-interval error estimate: the largest |rnea(q, v, a) - tau| (N·m) inside each interval.
+
+    At points between the nodes, where the collocation conditions say nothing, the plan's own
+    interpolants q(t), v(t), a(t) need the torque ``pin.rnea(q, v, a)``; the plan commands
+    tau(t). Their difference is how wrong the plan's dynamics are there, whatever the scheme.
+    """
+    data = model.createData()
+    knots = trajectory.knots
+    estimate = np.empty(len(knots) - 1)
+    for k in range(len(knots) - 1):
+        t = knots[k] + np.asarray(PROBE_POINTS) * (knots[k + 1] - knots[k])
+        s = trajectory.sample_interval(k, t)
+        residual = [pin.rnea(model, data, q, v, a) - tau for q, v, a, tau in zip(s["q"], s["v"], s["a"], s["tau"])]
+        estimate[k] = np.max(np.abs(residual))
+    return estimate
 
 
 def gripper_pose_error(model: pin.Model, frame: str, q, position, angle) -> tuple[float, float]:
@@ -190,6 +214,7 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
             f"on intervals {first + 1}–{last + 1}"
         )
 
+    residuals = residual_estimate(model, trajectory)
     q_sim, _ = open_loop(model, trajectory, settings.rk4_step_s)
     resim_error, _ = gripper_pose_error(model, goal.frame, q_sim, goal.position_m, problem.goal_angle_rad)
 
@@ -208,4 +233,6 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
         max_interval_defect_q_rad=float(np.max(gaps_q)),
         max_interval_defect_v_rad_s=float(np.max(gaps_v)),
         interval_defects=gaps.tolist(),
+        max_dynamics_residual_Nm=float(np.max(residuals)),
+        dynamics_residuals_Nm=residuals.tolist(),
     )
