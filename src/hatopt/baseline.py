@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import pinocchio as pin
 
 from .ik import IKSolution, planar_ik, select_branch
@@ -30,13 +31,38 @@ def goal_configurations(problem: Problem, model: pin.Model) -> tuple[IKSolution,
     return chosen, solutions
 
 
-def plan_baseline(problem: Problem, model: pin.Model, goal=None) -> BaselinePlan:
+def plan_baseline(problem: Problem, model: pin.Model, goal=None, duration: float | None = None) -> BaselinePlan:
     """IK of the goal (branch by ``goal.ik_branch``) + quintic interpolation over the duration.
 
-    ``goal`` is an already computed ``goal_configurations(problem, model)``, if any.
+    ``goal`` is an already computed ``goal_configurations(problem, model)``, if any;
+    ``duration`` overrides the file's (needed when the file's duration is free).
     """
     chosen, solutions = goal if goal is not None else goal_configurations(problem, model)
-    trajectory = QuinticTrajectory(
-        model, problem.q_start, chosen.q, problem.duration_s, intervals=problem.transcription.intervals
-    )
+    duration = problem.duration_s if duration is None else duration
+    trajectory = QuinticTrajectory(model, problem.q_start, chosen.q, duration, intervals=problem.transcription.intervals)
     return BaselinePlan(trajectory, chosen, solutions)
+
+
+def within_limits(model: pin.Model, trajectory: QuinticTrajectory, samples: int = 400) -> bool:
+    """True when the quintic's dense samples respect the velocity and torque limits."""
+    s = trajectory.sample(np.linspace(0.0, trajectory.duration, samples + 1))
+    return bool(np.all(np.abs(s["v"]) <= model.velocityLimit) and np.all(np.abs(s["tau"]) <= model.effortLimit))
+
+
+def quintic_min_duration(model: pin.Model, q0, q1, bounds: tuple[float, float], tol: float = 1e-4) -> float | None:
+    """Shortest duration (bisection) at which the uniformly time-scaled quintic keeps every limit.
+
+    Velocities scale as 1/T and the inertial torques as 1/T², so past the shortest feasible T
+    the quintic stays feasible as long as gravity alone is within the limits (checked at the
+    upper bound); ``None`` when even the upper bound fails.
+    """
+    low, high = bounds
+    if not within_limits(model, QuinticTrajectory(model, q0, q1, high)):
+        return None
+    while high - low > tol * high:
+        middle = (low + high) / 2
+        if within_limits(model, QuinticTrajectory(model, q0, q1, middle)):
+            high = middle
+        else:
+            low = middle
+    return high

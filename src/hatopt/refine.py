@@ -1,0 +1,55 @@
+"""Accuracy you can dial in: a per-interval error estimate and mesh refinement.
+
+The estimate is the per-interval re-integration gap (``verify.interval_defects``): from the
+plan's state at a knot, integrate the interval with ``pin.aba`` under the plan's torques and
+compare with the next knot, in rad and rad/s — the quantity the feasibility gate checks, so a
+refined plan passes the gate by construction. (The dynamics residual between the nodes, in
+N·m, is cheaper but a poor proxy on light distal links: a wrist of 0.01 kg·m² turns a 1e-3 N·m
+residual into a 0.1 rad/s² error.)
+
+:func:`solve_refined` splits every interval whose estimate exceeds the tolerance in two and
+solves again, warm-started from the previous plan, until all estimates are below the
+tolerance or a cap (rounds, intervals) is reached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .collocation import CollocationResult, transcribe_and_solve
+from .trajectory import Trajectory
+from .verify import interval_defects
+
+@dataclass
+class Refinement:
+    """The final solve and the history of meshes: intervals and worst estimate per round."""
+
+    result: CollocationResult
+    fractions: np.ndarray
+    estimate: np.ndarray
+    converged: bool
+    history: list[dict] = field(default_factory=list)
+
+
+def solve_refined(problem, model, warm_start: Trajectory, tolerance: float, max_rounds: int, max_intervals: int,
+                  on_iteration=None, path_constraints=None) -> Refinement:
+    """Solve, estimate, split the intervals above ``tolerance``, repeat (see the module docstring)."""
+    n = problem.transcription.intervals
+    fractions = np.full(n, 1.0 / n)
+    history = []
+    guess = warm_start
+    for round_ in range(max_rounds + 1):
+        result = transcribe_and_solve(problem, model, guess, on_iteration, fractions, path_constraints)
+        estimate = np.maximum(*interval_defects(model, result.trajectory, problem.verify.rk4_step_s))
+        history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
+                        "solver_status": result.status, "iterations": result.iterations})
+        too_large = estimate > tolerance
+        if not too_large.any():
+            return Refinement(result, fractions, estimate, True, history)
+        if round_ == max_rounds or len(fractions) + int(too_large.sum()) > max_intervals or not result.success:
+            break
+        fractions = np.concatenate([[f / 2, f / 2] if bad else [f] for f, bad in zip(fractions, too_large)])
+        guess = result.trajectory
+    return Refinement(result, fractions, estimate, False, history)
