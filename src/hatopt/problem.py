@@ -4,60 +4,112 @@ A problem file says which arm, which hat, where the arm starts, where the hat mu
 within which limits and how long, and how to transcribe and solve it. Every field is
 typed (pydantic), unknown keys are refused with the closest valid name suggested, and
 every error names the file, the field, the YAML line and the reason, raised as one
-:class:`ProblemError` so the CLI can print it without a traceback (exit code 2).
+:class:`ProblemError` so the CLI can print it without a traceback (exit code 2)::
+
+    problems/x.yaml: robot.link_lengths_m.1 (line 13): must be greater than 0 (got -0.3)
+
+Several errors are joined by ``"; "`` on the same line, at most :data:`MAX_ERRORS_SHOWN`
+of them followed by ``"and N more"``.
 
 Units are SI; angles are radians inside hatopt, and a key that takes degrees says so
 in its name (``start_deg``, ``orientation_deg``, ``lower_deg``).
+
+What counts as a value of each type (decided here, on purpose stricter than pydantic's
+lax mode, which would silently turn ``"2.0"`` into 2.0 and ``true`` into 1.0):
+
+* **numbers** are YAML numbers: ``2``, ``2.0``, ``-0.3``, ``2.0e-4`` and also ``1e-3``
+  (YAML 1.2 spelling, which PyYAML's YAML 1.1 resolver would read as a string). A quoted
+  number (``"2.0"``) is a string and is refused with "expected a number"; so is a boolean
+  (``true``/``false``, and YAML 1.1's ``yes``/``no``/``on``/``off``). Integers are accepted
+  where a real number belongs. ``.nan`` and ``.inf`` are refused everywhere.
+* **whole numbers** (``intervals``, ``max_iter``, ...) are written without a decimal point:
+  ``50``, not ``50.0`` or ``"50"``.
+* **text** fields refuse numbers and booleans (``name: 123`` is an error, quote it).
+* **lists** are YAML sequences; a mapping or a scalar where a list belongs is refused.
+  Per-joint values take one number (for all joints) or a list with one per joint.
+* ``solver.ipopt`` values are numbers or strings passed to Ipopt as they are; a YAML
+  boolean there becomes Ipopt's ``"yes"``/``"no"``.
+
+The reader is defensive, so that any file, however malformed or hostile, gets one clear
+message and never a traceback, a hang or unbounded memory:
+
+* files above :data:`MAX_FILE_BYTES` are refused by size before being read (and reading a
+  device or a pipe stops after that many bytes); bytes that are not UTF-8 are refused with
+  their line and column;
+* the YAML event stream is scanned first, without building anything: more than
+  :data:`MAX_YAML_NODES` values once aliases are expanded ("billion laughs"), nesting
+  deeper than :data:`MAX_YAML_DEPTH` and aliases that contain themselves are refused
+  before the document is composed or constructed;
+* only plain YAML values are accepted: a tag such as ``!!python/object`` is refused (the
+  safe loader would never build such an object anyway), and so is a key given twice in
+  one mapping (PyYAML would silently keep the last), naming both lines;
+* absurd sizes are refused before any model is built: at most :data:`MAX_LINKS` links and
+  :data:`MAX_INTERVALS` collocation intervals.
 """
 
 from __future__ import annotations
 
+import datetime
 import difflib
 import math
+import re
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
-from .robots import Payload, planar_arm
+from .geometry import Scene
+from .robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, planar_arm
+from .schema import (  # noqa: F401 - re-exported: the schema's building blocks
+    Duration,
+    Finite,
+    Fraction,
+    IpoptValue,
+    NonNegative,
+    Number,
+    PerJoint,
+    Positive,
+    Strict,
+    StrictValue,
+)
 
 MAX_FILE_BYTES = 1_000_000  # a problem file is a page of text; anything larger is refused unread
 MAX_INTERVALS = 5000  # beyond this the NLP would not fit the 2-core machines this runs on
-MAX_YAML_NODES = 20_000  # refuses alias bombs ("billion laughs") before they expand
-
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-
+MAX_LINKS = 12  # the planar arms hatopt builds; more is a typo, not a robot
+MAX_YAML_NODES = 20_000  # values after alias expansion: refuses alias bombs ("billion laughs")
+MAX_YAML_DEPTH = 32  # nesting levels; the schema itself needs 4
+MAX_ERRORS_SHOWN = 5  # per message; the rest are counted ("and N more")
+MAX_NAME_CHARS = 100  # problem names become folder names
 
 class ProblemError(ValueError):
     """A problem file that cannot be used: the message names file, field, line and reason."""
 
 
-class Strict(BaseModel):
-    """Base for every section: unknown keys are errors, values are not coerced from strings."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
-
-
 class JointLimits(Strict):
     """Per-joint limits; each is one value for all joints or a list with one per joint."""
 
-    lower_deg: Finite | list[Finite] = -180.0
-    upper_deg: Finite | list[Finite] = 180.0
-    velocity_rad_s: Positive | list[Positive] = 3.0
-    torque_Nm: Positive | list[Positive] = 10.0
+    lower_deg: PerJoint(Finite) = -180.0
+    upper_deg: PerJoint(Finite) = 180.0
+    velocity_rad_s: PerJoint(Positive) = 3.0
+    torque_Nm: PerJoint(Positive) = 10.0
 
 
 class Robot(Strict):
     """A planar n-link arm (joints about z, gravity in the plane)."""
 
     type: Literal["planar"] = "planar"
-    link_lengths_m: list[Positive] = Field(min_length=1, max_length=12)
+    link_lengths_m: list[Positive] = Field(min_length=1, max_length=MAX_LINKS)
     link_masses_kg: list[Positive] | None = None  # default: robots.DEFAULT_LINEAR_DENSITY x length
-    com_fraction: Annotated[float, Field(ge=0, le=1)] | list[Annotated[float, Field(ge=0, le=1)]] = 0.5
+    com_fraction: PerJoint(Fraction) = 0.5
     link_inertias_zz_kg_m2: list[NonNegative] | None = None  # default: uniform rod m L^2 / 12
     gravity_m_s2: tuple[Finite, Finite, Finite] = (0.0, -9.81, 0.0)
     joint_limits: JointLimits = JointLimits()
@@ -83,17 +135,24 @@ class Start(Strict):
 
 
 class Goal(Strict):
-    """Gripper pose at the end, at rest: a position in the plane and the last link's angle."""
+    """Gripper pose at the end, at rest: a position in the plane and the last link's angle.
 
-    frame: str = "gripper"
+    ``frame`` is ``gripper`` (the tip of the last link) or ``hat`` (the same place, named
+    after the payload; only with a hat of positive mass).
+    """
+
+    frame: Literal["gripper", "hat"] = "gripper"
     position_m: tuple[Finite, Finite]
     orientation_deg: Finite
     ik_branch: Literal["closest", "elbow-up", "elbow-down"] = "closest"
 
 
 class Transcription(Strict):
-    method: Literal["hermite-simpson"] = "hermite-simpson"
-    intervals: Annotated[int, Field(ge=2, le=MAX_INTERVALS)] = 50
+    """How the motion is discretised: the collocation scheme (see ``schemes``) and the mesh."""
+
+    method: Literal["hermite-simpson", "trapezoidal", "radau"] = "hermite-simpson"
+    degree: Annotated[int, StrictValue(), Field(ge=1, le=9)] = 3  # Radau only: polynomial degree of the states
+    intervals: Annotated[int, StrictValue(), Field(ge=2, le=MAX_INTERVALS)] = 50
 
 
 class Objective(Strict):
@@ -106,28 +165,60 @@ class Objective(Strict):
     # Hermite–Simpson barely sees), which the re-integration check rejects. It costs ~3 %
     # effort on hat_3r; 0 switches it off.
     jerk: NonNegative = 1e-4
+    # with ``duration_s: free`` the objective is T (normalised by the baseline's duration) plus
+    # the terms above multiplied by this factor, a small regulariser that makes the optimum unique
+    free_time_regulariser: NonNegative = 1e-2
 
     @model_validator(mode="after")
     def _some_cost(self):
-        if self.effort + self.power + self.jerk <= 0:
+        if self.effort + self.power + self.jerk <= 0:  # a fixed-duration plan needs some cost
             raise ValueError("at least one objective weight must be positive")
         return self
 
 
 class Solver(Strict):
-    max_iter: Annotated[int, Field(ge=1, le=100_000)] = 3000
-    ipopt: dict[str, float | int | str] = {}  # passed to Ipopt as-is, e.g. {tol: 1e-9, mu_strategy: adaptive}
+    max_iter: Annotated[int, StrictValue(), Field(ge=1, le=100_000)] = 3000
+    ipopt: dict[str, IpoptValue] = {}  # passed to Ipopt as-is, e.g. {tol: 1e-9, mu_strategy: adaptive}
 
 
 class Verify(Strict):
     """Tolerances of the independent checks (see ``verify``)."""
 
-    samples_per_interval: Annotated[int, Field(ge=10, le=1000)] = 20
+    samples_per_interval: Annotated[int, StrictValue(), Field(ge=10, le=1000)] = 20
     limit_rel_tol: Positive = 1e-6
     position_tol_m: Positive = 1e-6
     orientation_tol_rad: Positive = 1e-6
     defect_tol: Positive = 1e-4  # max per-interval re-integration gap in rad or rad/s
     rk4_step_s: Positive = 1e-3
+
+
+class Refine(Strict):
+    """Mesh refinement (see ``refine``): split intervals until each one re-integrates accurately."""
+
+    tolerance: Positive = 1e-5  # largest per-interval re-integration gap allowed, rad or rad/s
+    max_rounds: Annotated[int, StrictValue(), Field(ge=1, le=20)] = 6
+    max_intervals: Annotated[int, StrictValue(), Field(ge=2, le=MAX_INTERVALS)] = 800
+
+
+@dataclass(frozen=True)
+class _Issue:
+    """One cross-field problem found by :meth:`Problem._consistent`, located in the file by ``loc``."""
+
+    loc: tuple
+    message: str
+    see: tuple = ()  # other fields the message refers to; their lines are added to the message
+    line_last: bool = False  # "field: message (line N)" instead of "field (line N): message"
+
+    def __str__(self) -> str:
+        return f"{_dotted(self.loc)}: {self.message}"
+
+
+class _Issues(ValueError):
+    """Every cross-field problem at once; ``str`` is readable without the YAML line map."""
+
+    def __init__(self, issues: list[_Issue]):
+        super().__init__("; ".join(map(str, issues)))
+        self.issues = issues
 
 
 class Problem(Strict):
@@ -137,53 +228,84 @@ class Problem(Strict):
     hat: Hat | None = Hat()
     start: Start
     goal: Goal
-    duration_s: Positive
+    duration_s: Duration  # "free": minimum time within duration_bounds_s
+    duration_bounds_s: tuple[Positive, Positive] = (0.05, 20.0)
     transcription: Transcription = Transcription()
     objective: Objective = Objective()
     solver: Solver = Solver()
     verify: Verify = Verify()
+    refine: Refine | None = None  # off by default: one solve on the uniform mesh
+    scene: Scene | None = None  # obstacles the arm and hat must clear (see ``geometry``); none by default
 
-    @field_validator("name")
+    @field_validator("name", mode="before")
     @classmethod
     def _safe_name(cls, value):
-        if value is not None and (not value or any(c in value for c in "/\\") or value.startswith(".")):
-            raise ValueError("name must be a plain folder name (no slashes, not starting with '.')")
+        if isinstance(value, str) and (
+            not value or any(c in value for c in "/\\") or value.startswith(".")
+            or any(not c.isprintable() for c in value) or len(value) > MAX_NAME_CHARS
+        ):
+            raise ValueError(f"must be a plain folder name (no slashes, no control characters, not starting "
+                             f"with '.', at most {MAX_NAME_CHARS} characters), got {_shown(value)}")
         return value
 
     @model_validator(mode="after")
     def _consistent(self):
         n = self.robot.n_joints
+        limits = ("robot", "joint_limits")
         per_joint = {
-            "robot.link_masses_kg": self.robot.link_masses_kg,
-            "robot.com_fraction": self.robot.com_fraction,
-            "robot.link_inertias_zz_kg_m2": self.robot.link_inertias_zz_kg_m2,
-            "robot.joint_limits.lower_deg": self.robot.joint_limits.lower_deg,
-            "robot.joint_limits.upper_deg": self.robot.joint_limits.upper_deg,
-            "robot.joint_limits.velocity_rad_s": self.robot.joint_limits.velocity_rad_s,
-            "robot.joint_limits.torque_Nm": self.robot.joint_limits.torque_Nm,
-            "start.q_deg": self.start.q_deg,
+            ("robot", "link_masses_kg"): self.robot.link_masses_kg,
+            ("robot", "com_fraction"): self.robot.com_fraction,
+            ("robot", "link_inertias_zz_kg_m2"): self.robot.link_inertias_zz_kg_m2,
+            (*limits, "lower_deg"): self.robot.joint_limits.lower_deg,
+            (*limits, "upper_deg"): self.robot.joint_limits.upper_deg,
+            (*limits, "velocity_rad_s"): self.robot.joint_limits.velocity_rad_s,
+            (*limits, "torque_Nm"): self.robot.joint_limits.torque_Nm,
+            ("start", "q_deg"): self.start.q_deg,
         }
-        for field, value in per_joint.items():
-            if isinstance(value, list) and len(value) != n:
-                raise ValueError(f"{field}: has {len(value)} values but the arm has {n} joints")
-        lower, upper = self.lower_rad, self.upper_rad
+        issues = [
+            _Issue(loc, f"has {len(value)} values but the arm has {n} joints", see=(("robot", "link_lengths_m"),),
+                   line_last=True)
+            for loc, value in per_joint.items() if isinstance(value, list) and len(value) != n
+        ]
+        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
+            issues.append(_Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
+                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+        low, high = self.duration_bounds_s
+        if low >= high:
+            issues.append(_Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "
+                                                         f"{high:g} s"))
+        if issues:
+            raise _Issues(issues)
+
+        def at(field: str, i: int) -> tuple:
+            return (*limits, field, i) if isinstance(getattr(self.robot.joint_limits, field), list) else (*limits, field)
+
+        lower = self._joint_array(self.robot.joint_limits.lower_deg)
+        upper = self._joint_array(self.robot.joint_limits.upper_deg)
         for i in range(n):
             if lower[i] >= upper[i]:
-                raise ValueError(
-                    f"robot.joint_limits: joint {i + 1} lower limit {math.degrees(lower[i]):g} deg "
-                    f"is not below its upper limit {math.degrees(upper[i]):g} deg"
-                )
-        q0 = self.q_start
+                issues.append(_Issue(at("lower_deg", i), f"joint {i + 1} lower limit {lower[i]:g} deg is not below "
+                                                         f"its upper limit {upper[i]:g} deg",
+                                     see=(at("upper_deg", i),)))
+        if issues:
+            raise _Issues(issues)
+        q0 = self.start.q_deg
         for i in range(n):
             if not lower[i] <= q0[i] <= upper[i]:
-                raise ValueError(
-                    f"start.q_deg: joint {i + 1} starts at {math.degrees(q0[i]):g} deg, outside its limits "
-                    f"[{math.degrees(lower[i]):g}, {math.degrees(upper[i]):g}] deg"
-                )
+                side = "lower_deg" if q0[i] < lower[i] else "upper_deg"
+                issues.append(_Issue(("start", "q_deg", i), f"joint {i + 1} starts at {q0[i]:g} deg, outside its "
+                                                            f"limits [{lower[i]:g}, {upper[i]:g}] deg",
+                                     see=(at(side, i),)))
+        if issues:
+            raise _Issues(issues)
         return self
 
     def _joint_array(self, value) -> np.ndarray:
         return np.broadcast_to(np.asarray(value, float), (self.robot.n_joints,)).copy()
+
+    @property
+    def duration_free(self) -> bool:
+        return self.duration_s == "free"
 
     @property
     def lower_rad(self) -> np.ndarray:
@@ -231,22 +353,340 @@ class Problem(Strict):
         )
 
 
-def _yaml_nodes_lines(node, path=(), out=None, budget=None):
-    """Map each key path of a composed YAML tree to its 1-based line; count nodes for the bomb guard."""
-    out = {} if out is None else out
-    budget = [0] if budget is None else budget
-    budget[0] += 1
-    if budget[0] > MAX_YAML_NODES:
-        raise ProblemError(f"has more than {MAX_YAML_NODES} YAML nodes (aliases expanding?); refused")
-    out.setdefault(path, node.start_mark.line + 1)
-    if isinstance(node, yaml.MappingNode):
-        for key, value in node.value:
-            out[path + (str(key.value),)] = key.start_mark.line + 1
-            _yaml_nodes_lines(value, path + (str(key.value),), out, budget)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            _yaml_nodes_lines(item, path + (i,), out, budget)
-    return out
+# ---------------------------------------------------------------------------------------
+# Reading YAML defensively
+# ---------------------------------------------------------------------------------------
+
+_BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when available: fast, same nodes
+
+
+class _Loader(_BaseLoader):
+    """The safe loader, plus YAML 1.2 floats without a dot (``1e-3``), which YAML 1.1 reads as strings."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
+
+_CORE = "tag:yaml.org,2002:"
+_PLAIN_TAGS = {_CORE + t for t in ("null", "bool", "int", "float", "str", "seq", "map", "timestamp")}
+_MERGE, _VALUE = _CORE + "merge", _CORE + "value"
+_NON_PRINTABLE = re.compile("[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD\U00010000-\U0010ffff]")
+
+
+def _line_col(text: str, index: int) -> tuple[int, int]:
+    line_start = text.rfind("\n", 0, index) + 1
+    return text.count("\n", 0, index) + 1, index - line_start + 1
+
+
+def _short(text: str, limit: int = 40) -> str:
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _tag_name(tag: str) -> str:
+    return "!!" + tag[len(_CORE):] if tag.startswith(_CORE) else tag
+
+
+def _syntax_error(exc: yaml.YAMLError, text: str) -> str:
+    """One line for a PyYAML/libyaml error: where, what, and while doing what."""
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+    problem, context = getattr(exc, "problem", None), getattr(exc, "context", None)
+    context_mark = getattr(exc, "context_mark", None)
+    if problem and "nesting depth" in problem:
+        return f"line {mark.line + 1 if mark is not None else '?'}: nested more than {MAX_YAML_DEPTH} levels deep; refused"
+    reason = problem or context or str(exc)
+    if context and problem:
+        on = f" on line {context_mark.line + 1}" if context_mark is not None else ""
+        reason = f"{problem} ({context}{on})" if context.startswith("while") else f"{context}{on}, {problem}"
+    if mark is not None and "\t" in (text.splitlines()[mark.line:mark.line + 1] or [""])[0]:
+        reason += "; indent with spaces: YAML does not allow tabs"
+    return f"YAML syntax error{where}: {' '.join(reason.split())}"
+
+
+class _Open:
+    """A collection still open in the event stream: its anchor, expanded size, children so far, last key."""
+
+    __slots__ = ("anchor", "size", "is_map", "count", "key")
+
+    def __init__(self, anchor, is_map):
+        self.anchor, self.size, self.is_map, self.count, self.key = anchor, 1, is_map, 0, None
+
+
+def _event_path(stack: list[_Open]) -> tuple:
+    """The key path of the event about to be counted in the innermost open collection."""
+    parts: list = []
+    for depth, entry in enumerate(stack):
+        index = entry.count if depth == len(stack) - 1 else entry.count - 1
+        if entry.is_map:
+            if index % 2 == 0:  # at a key: report the mapping itself
+                break
+            parts.append(entry.key)
+        else:
+            parts.append(index)
+    return tuple(parts)
+
+
+def _scan_events(text: str) -> bool:
+    """Walk the YAML event stream (nothing is built) and refuse bombs, deep nesting and self-containing aliases.
+
+    Counts every value as it will be once aliases are expanded, so that "billion laughs"
+    stops after :data:`MAX_YAML_NODES` values instead of after 10⁹. Returns whether the
+    stream holds any node at all (an empty file or one holding only comments holds none).
+    """
+    loader = _Loader(text)
+
+    def refuse(event, stack, reason):
+        path, line = _event_path(stack), event.start_mark.line + 1
+        path = path if len(path) <= 4 else path[:3] + ("…",)
+        raise ProblemError(f"{_dotted(path)} (line {line}): {reason}" if path else f"line {line}: {reason}")
+
+    try:
+        stack: list[_Open] = []
+        sizes: dict[str, int] = {}  # anchor -> expanded size of its closed node
+        total, any_node = 0, False
+        while loader.check_event():
+            event = loader.get_event()
+            if isinstance(event, yaml.CollectionEndEvent):
+                closed = stack.pop()
+                if closed.anchor is not None:
+                    sizes[closed.anchor] = closed.size
+                if stack:
+                    stack[-1].size += closed.size
+                continue
+            if not isinstance(event, yaml.NodeEvent):
+                continue  # stream and document boundaries
+            any_node = True
+            if isinstance(event, yaml.AliasEvent):
+                if any(entry.anchor == event.anchor for entry in stack):
+                    refuse(event, stack, f"alias *{_short(str(event.anchor))} refers to a list or mapping that "
+                                         f"contains it (a recursive structure); refused")
+                size = sizes.get(event.anchor, 1)  # an undefined alias is reported by the composer
+            elif isinstance(event, yaml.CollectionStartEvent) and len(stack) >= MAX_YAML_DEPTH:
+                refuse(event, stack, f"nested more than {MAX_YAML_DEPTH} levels deep; refused")
+            else:
+                size = 1
+            total += size
+            if total > MAX_YAML_NODES:
+                if sizes or isinstance(event, yaml.AliasEvent):
+                    refuse(event, stack, f"more than {MAX_YAML_NODES} values once YAML aliases are expanded "
+                                         f"(an alias bomb?); refused")
+                refuse(event, stack, f"more than {MAX_YAML_NODES} values (MAX_YAML_NODES); a problem file holds "
+                                     f"about a hundred; refused")
+            if stack:
+                parent = stack[-1]
+                if parent.is_map and parent.count % 2 == 0:
+                    parent.key = event.value if isinstance(event, yaml.ScalarEvent) else "?"
+                parent.count += 1
+            if isinstance(event, yaml.CollectionStartEvent):
+                stack.append(_Open(event.anchor, isinstance(event, yaml.MappingStartEvent)))
+                continue
+            if isinstance(event, yaml.ScalarEvent) and event.anchor is not None:
+                sizes[event.anchor] = 1
+            if stack:
+                stack[-1].size += size
+        return any_node
+    finally:
+        loader.dispose()
+
+
+@dataclass
+class _Where:
+    """What the composed YAML tree says about each key path: its line and its node."""
+
+    lines: dict
+    nodes: dict
+
+
+_CHECKED_SCALARS = {_CORE + "int", _CORE + "float", _CORE + "timestamp"}
+
+
+def _unreadable_scalar(node: yaml.ScalarNode) -> str | None:
+    """Why a number or date cannot be constructed (a 5000-digit integer, month 13), or None."""
+    digits = sum(c.isdigit() for c in node.value)
+    if node.tag == _CORE + "int" and digits > 1000:
+        return f"an integer of {digits} digits is too long to read"
+    try:
+        yaml.constructor.SafeConstructor().construct_object(node)
+    except (yaml.YAMLError, ValueError, TypeError, OverflowError, ArithmeticError) as exc:
+        return f"cannot read {_shown(node.value)}: {_short(' '.join(str(exc).split()), 80)}"
+    return None
+
+
+def _check_tree(root: yaml.Node) -> tuple[_Where, list[str]]:
+    """Map key paths to lines and nodes; list duplicate keys, non-scalar keys and foreign tags.
+
+    Iterative (no recursion) and visiting each node once: aliases share their node, so an
+    aliased subtree keeps the lines of its anchor and is checked once.
+    """
+    lines: dict = {(): root.start_mark.line + 1}
+    nodes: dict = {(): root}
+    problems: list[str] = []
+    seen: set[int] = set()
+    todo: list[tuple[yaml.Node, tuple, bool]] = [(root, (), True)]
+    while todo:
+        node, path, record = todo.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        line = node.start_mark.line + 1
+        if node.tag not in _PLAIN_TAGS and not (isinstance(node, yaml.ScalarNode) and node.tag == _VALUE):
+            where = f"{_dotted(path)} (line {line})" if path else f"line {line}"
+            problems.append(f"{where}: the YAML tag '{_short(_tag_name(node.tag))}' is not allowed; problem files "
+                            f"hold plain numbers, strings, lists and mappings only")
+            continue
+        if isinstance(node, yaml.ScalarNode) and node.tag in _CHECKED_SCALARS:
+            problem = _unreadable_scalar(node)
+            if problem:
+                where = f"{_dotted(path)} (line {line})" if path else f"line {line}"
+                problems.append(f"{where}: {problem}")
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                if record:
+                    lines.setdefault(path + (i,), item.start_mark.line + 1)
+                    nodes.setdefault(path + (i,), item)
+                todo.append((item, path + (i,), record))
+        elif isinstance(node, yaml.MappingNode):
+            first: dict = {}
+            for key, value in node.value:
+                key_line = key.start_mark.line + 1
+                if key.tag == _MERGE:  # "<<: *defaults": merged keys sit at this level, lines unknown
+                    todo.append((value, path, False))
+                    continue
+                if not isinstance(key, yaml.ScalarNode):
+                    where = f"{_dotted(path)} (line {key_line})" if path else f"line {key_line}"
+                    problems.append(f"{where}: keys must be plain names, not a "
+                                    f"{'list' if isinstance(key, yaml.SequenceNode) else 'mapping'}")
+                    continue
+                child = path + (key.value,)
+                if (key.tag, key.value) in first:
+                    problems.append(f"{_dotted(child)} (line {key_line}): duplicate key, first given on line "
+                                    f"{first[(key.tag, key.value)]}; give each key once (YAML would silently "
+                                    f"keep the last)")
+                    continue
+                first[(key.tag, key.value)] = key_line
+                if record:
+                    lines.setdefault(child, key_line)
+                    nodes.setdefault(child, value)
+                todo.append((key, child, False))
+                todo.append((value, child, record))
+    return _Where(lines, nodes), problems
+
+
+def _read_yaml(text: str) -> tuple[Any, _Where]:
+    """The constructed document and its line map; raises ProblemError (message without the source)."""
+    found = _NON_PRINTABLE.search(text)
+    if found:
+        line, column = _line_col(text, found.start())
+        raise ProblemError(f"line {line}, column {column}: character U+{ord(found.group()):04X} is not allowed in a "
+                           f"YAML file (control characters cannot be read)")
+    try:
+        if not _scan_events(text):
+            raise ProblemError("the file is empty; a problem needs at least robot, start, goal, duration_s")
+        loader = _Loader(text)
+        try:
+            root = loader.get_single_node()
+            where, problems = _check_tree(root)
+            if problems:
+                raise ProblemError(_joined(problems))
+            try:
+                data = loader.construct_document(root)
+            except yaml.YAMLError as exc:
+                raise ProblemError(_syntax_error(exc, text).replace("YAML syntax error", "YAML value cannot be read", 1))
+            except (ValueError, TypeError, OverflowError) as exc:  # e.g. a date 2024-13-45, a 5000-digit integer
+                raise ProblemError(f"a YAML value cannot be read: {_short(' '.join(str(exc).split()), 120)}")
+        finally:
+            loader.dispose()
+    except yaml.YAMLError as exc:
+        raise ProblemError(_syntax_error(exc, text)) from None
+    return data, where
+
+
+# ---------------------------------------------------------------------------------------
+# Messages
+# ---------------------------------------------------------------------------------------
+
+def _one_line(text: str) -> str:
+    """``text`` without line breaks, tabs or other control characters (messages are one line)."""
+    return "".join(c if c.isprintable() else " " for c in text)
+
+
+def _dotted(loc: tuple) -> str:
+    return ".".join(_one_line(_short(str(p))) for p in loc) or "(top level)"
+
+
+def _kind(value: Any) -> str:
+    """A value as the YAML author would name it."""
+    if value is None:
+        return "null (an empty value)"
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, str):
+        return f"the string {_shown(value)}"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
+    return _shown(value)
+
+
+def _shown(value: Any) -> str:
+    """A short, one-line rendering of a value for "(got ...)"."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return {math.inf: ".inf", -math.inf: "-.inf"}.get(value, ".nan" if math.isnan(value) else repr(value))
+    if isinstance(value, int):
+        digits = len(str(abs(value))) if abs(value) < 10 ** 30 else None
+        return str(value) if digits else f"an integer of about {math.floor(math.log10(abs(value))) + 1} digits"
+    if isinstance(value, str):
+        return repr(_short(value))
+    if value is None:
+        return "null"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if isinstance(value, (datetime.date, datetime.datetime)):
+        return f"a date ({value.isoformat()})"
+    return f"a {_short(type(value).__name__)}"
+
+
+def _quoted_number(value: Any) -> bool:
+    if not isinstance(value, str):
+        return False
+    try:
+        float(value.replace("_", ""))
+    except ValueError:
+        return value.strip().lower() in {".nan", ".inf", "-.inf", "+.inf"}
+    return True
+
+
+def _type_hint(value: Any) -> str:
+    if isinstance(value, bool):
+        return " (YAML reads true/false/yes/no/on/off as booleans)"
+    if _quoted_number(value):
+        return "; write the number without quotes"
+    return ""
+
+
+def _sections() -> dict[str, list[str]]:
+    """Every field name of the schema -> the dotted sections it belongs to, for "belongs under" hints."""
+    found: dict[str, list[str]] = {}
+    todo: list[tuple[str, type[BaseModel]]] = [("", Problem)]
+    while todo:
+        prefix, model = todo.pop()
+        for name, info in model.model_fields.items():
+            found.setdefault(name, []).append(prefix.rstrip(".") or "the top level")
+            sub = _submodel(info.annotation)
+            if sub is not None:
+                todo.append((f"{prefix}{name}.", sub))
+    return found
+
+
+def _submodel(annotation) -> type[BaseModel] | None:
+    candidates = [annotation, *getattr(annotation, "__args__", ())]
+    return next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
 
 
 def _allowed_keys(loc: tuple) -> list[str]:
@@ -255,72 +695,256 @@ def _allowed_keys(loc: tuple) -> list[str]:
     for part in loc[:-1]:
         if model is None or not isinstance(part, str) or part not in model.model_fields:
             return []
-        annotation = model.model_fields[part].annotation
-        candidates = [annotation, *getattr(annotation, "__args__", ())]
-        model = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
+        model = _submodel(model.model_fields[part].annotation)
     return list(model.model_fields) if model is not None else []
 
 
-def _describe(error: dict, lines: dict) -> str:
-    loc = tuple(error["loc"])
-    field = ".".join(str(p) for p in loc) or "(top level)"
-    line = None
-    for cut in range(len(loc), -1, -1):
-        if loc[:cut] in lines:
-            line = lines[loc[:cut]]
-            break
-    where = f"{field} (line {line})" if line and error["type"] != "missing" else field
-    if error["type"] == "extra_forbidden":
-        allowed = _allowed_keys(loc)
-        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else (f"; valid keys: {', '.join(allowed)}" if allowed else "")
-        return f"{where}: unknown key{hint}"
-    message = error["msg"].removeprefix("Value error, ")
+def _closest(word: str, options: list[str]) -> str | None:
+    lowered = {o.lower(): o for o in options}
+    close = difflib.get_close_matches(_short(word, 60).lower(), list(lowered), n=1)
+    return lowered[close[0]] if close else None
+
+
+def _unknown_key(loc: tuple) -> str:
+    key = str(loc[-1])
+    allowed = _allowed_keys(loc)
+    close = _closest(key, allowed)
+    if close:
+        return f"unknown key; did you mean '{close}'?"
+    elsewhere = [s for s in _sections().get(key, []) if s != _dotted(loc[:-1])]
+    if elsewhere:
+        return f"unknown key here; '{_one_line(key)}' belongs under {' or '.join(elsewhere)}"
+    return f"unknown key; valid keys: {', '.join(allowed)}" if allowed else "unknown key"
+
+
+def _reason(error: dict, loc: tuple) -> str:
+    """The reason part of one pydantic error, in the words of a YAML author."""
+    kind, value, ctx = error["type"], error.get("input"), error.get("ctx") or {}
+    got = f" (got {_shown(value)})"
+    if kind == "extra_forbidden":
+        return _unknown_key(loc)
+    if kind == "missing":
+        return "required field is missing"
+    if kind == "invalid_key":
+        return f"keys must be names (strings), got {_kind(value)}"
+    if kind in ("float_type", "float_parsing"):
+        if isinstance(value, int) and not isinstance(value, bool):
+            return f"expected a number, got {_shown(value)} (too large)"
+        return f"expected a number, got {_kind(value)}{_type_hint(value)}"
+    if kind in ("int_type", "int_parsing", "int_from_float"):
+        return f"expected a whole number (like 50), got {_kind(value)}{_type_hint(value)}"
+    if kind in ("string_type", "str_type"):
+        hint = "; quote it" if isinstance(value, (bool, int, float)) else ""
+        return f"expected text, got {_kind(value)}{hint}"
+    if kind in ("list_type", "tuple_type"):
+        return f"expected a list (like [1, 2] or '- ' lines), got {_kind(value)}"
+    if kind in ("dict_type", "model_type", "model_attributes_type"):
+        return f"expected a mapping (key: value lines), got {_kind(value)}"
+    if kind in ("per_joint", "ipopt_value", "duration"):
+        case = "; write free in lower case" if isinstance(value, str) and value.strip().lower() == "free" else ""
+        return f"{error['msg']}, got {_kind(value)}{_type_hint(value)}{case}"
+    if kind == "finite_number":
+        return f"must be a finite number{got}"
+    if kind in ("too_long", "too_short"):
+        count = ctx.get("actual_length", len(value) if hasattr(value, "__len__") else "?")
+        if kind == "too_long":
+            if loc == ("robot", "link_lengths_m"):
+                return f"has {count} links; at most MAX_LINKS = {MAX_LINKS} are allowed"
+            return f"has {count} items; at most {ctx.get('max_length')} are allowed"
+        return f"has {count} item{'s' if count != 1 else ''}; at least {ctx.get('min_length')} are needed"
+    if kind == "literal_error":
+        options = re.findall(r"'([^']*)'", str(ctx.get("expected", "")))
+        close = _closest(str(value), options) if isinstance(value, str) else None
+        return (f"must be one of {', '.join(repr(o) for o in options)}{got}"
+                + (f"; did you mean '{close}'?" if close else ""))
+    if kind == "less_than_equal" and loc == ("transcription", "intervals"):
+        return f"must be at most MAX_INTERVALS = {MAX_INTERVALS}{got}"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "multiple_of"):
+        return error["msg"].replace("Input should be", "must be") + got
+    return " ".join(error["msg"].removeprefix("Value error, ").split())
+
+
+def _locate(loc: tuple, where: _Where, exact: bool = False) -> int | None:
+    """The line of ``loc``, or of its nearest ancestor written in the file (not the top level unless asked)."""
+    for cut in range(len(loc), -1 if not loc else 0, -1):
+        for candidate in (loc[:cut], tuple(str(p) for p in loc[:cut])):
+            if candidate in where.lines:
+                return where.lines[candidate]
+        if exact:
+            return None
+    return None
+
+
+_UNION_TAGS = {"<number>", "<list>", "<integer>", "<string>", "<free>"}
+
+
+def _union_site(prefix: tuple) -> bool:
+    """Whether pydantic puts a union member's tag after ``prefix`` in an error location."""
+    if len(prefix) == 3 and prefix[:2] == ("solver", "ipopt"):
+        return True
+    annotation = _annotation(prefix)
+    return get_origin(annotation) is Union and type(None) not in get_args(annotation)
+
+
+def _clean_loc(loc) -> tuple:
+    """A pydantic location without the tags of union members (``<number>``, ``<list>``)."""
+    loc = tuple(loc)
+    return tuple(p for i, p in enumerate(loc) if not (i > 0 and p in _UNION_TAGS and _union_site(loc[:i])))
+
+
+def _annotation(loc: tuple):
+    """The schema's annotation at a field location (through nested sections), or None."""
+    model: type[BaseModel] | None = Problem
+    annotation = None
+    for part in loc:
+        if model is None or not isinstance(part, str) or part not in model.model_fields:
+            return None
+        annotation = model.model_fields[part].annotation
+        model = _submodel(annotation)
+    return annotation
+
+
+def _describe(error: dict, where: _Where) -> list[tuple[int | None, str]]:
+    """One pydantic error as message parts ``(line, "field (line N): reason")``."""
+    loc = _clean_loc(error["loc"])
+    cause = (error.get("ctx") or {}).get("error")
+    if error["type"] == "value_error" and isinstance(cause, _Issues):
+        return [_describe_issue(issue, where) for issue in cause.issues]
+    field = _dotted(loc)
+    line = _locate(loc, where)
     if error["type"] == "missing":
-        return f"{where}: required field is missing"
-    return f"{where}: {message}"
+        parent = loc[:-1]
+        annotation = _annotation(parent)
+        if loc and isinstance(loc[-1], int) and get_origin(annotation) is tuple:
+            expected = len(get_args(annotation))
+            return [(line, f"{_dotted(parent)} (line {line}): has {loc[-1]} value{'s' if loc[-1] != 1 else ''}; "
+                           f"expected {expected}")]
+        inside = f" (in {_dotted(parent)}, line {where.lines[parent]})" if parent and parent in where.lines else ""
+        return [(None, f"{field}: required field is missing{inside}")]
+    located = f"{field} (line {line})" if line is not None else field
+    return [(line, f"{located}: {_reason(error, loc)}")]
 
 
-def parse_problem(text: str, source: str = "<string>") -> Problem:
-    """Validate the YAML text of a problem; raise :class:`ProblemError` naming what is wrong."""
+def _describe_all(errors: list[dict], where: _Where) -> list[str]:
+    """Every error in file order; a missing field is not reported when a misspelling of it was."""
+    suggested = set()
+    for e in errors:
+        loc = _clean_loc(e["loc"])
+        if e["type"] == "extra_forbidden" and loc:
+            close = _closest(str(loc[-1]), _allowed_keys(loc))
+            if close:
+                suggested.add(loc[:-1] + (close,))
+    parts = [part for e in errors if not (e["type"] == "missing" and _clean_loc(e["loc"]) in suggested)
+             for part in _describe(e, where)]
+    parts.sort(key=lambda p: (p[0] is None, p[0] or 0))  # stable: pydantic's order within a line
+    return [text for _, text in parts]
+
+
+def _describe_issue(issue: _Issue, where: _Where) -> tuple[int | None, str]:
+    field, line = _dotted(issue.loc), _locate(issue.loc, where)
+    refs = []
+    for loc in issue.see:
+        ref_line = _locate(loc, where, exact=True)
+        refs.append(f"{_dotted(loc)}, line {ref_line}" if ref_line is not None else f"{_dotted(loc)}: not in the "
+                                                                                     f"file, the default")
+    if issue.line_last:
+        extra = [f"line {line}"] if line is not None else []
+        return line, f"{field}: {issue.message}" + (f" ({'; '.join(extra + refs)})" if extra or refs else "")
+    located = f"{field} (line {line})" if line is not None else field
+    return line, f"{located}: {issue.message}" + (f" (see {'; '.join(refs)})" if refs else "")
+
+
+def _joined(parts: list[str]) -> str:
+    shown = parts[:MAX_ERRORS_SHOWN]
+    more = len(parts) - len(shown)
+    return "; ".join(shown) + (f"; and {more} more" if more > 0 else "")
+
+
+def _toplevel_kind(data: Any) -> str:
+    if isinstance(data, list):
+        return "a list"
+    if isinstance(data, str):
+        return "a single string"
+    if data is None:
+        return "null"
+    return _kind(data)
+
+
+def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
+    """Validate the YAML text of a problem; raise :class:`ProblemError` naming what is wrong.
+
+    Anything wrong with ``text`` raises :class:`ProblemError` and nothing else (see the
+    module's docstring for what is refused and why).
+    """
+    if isinstance(text, (bytes, bytearray)):
+        text = _decode(bytes(text), source)
+    if len(text) > MAX_FILE_BYTES:
+        raise ProblemError(f"{source}: has {len(text)} characters; problem files are limited to "
+                           f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        reason = getattr(exc, "problem", None) or str(exc)
-        raise ProblemError(f"{source}: YAML syntax error{where}: {reason}") from None
-    if root is None:
-        raise ProblemError(f"{source}: the file is empty; a problem needs at least robot, start, goal, duration_s")
-    try:
-        lines = _yaml_nodes_lines(root)
+        data, where = _read_yaml(text)
+        if not isinstance(data, dict):
+            raise ProblemError(f"the top level must be a mapping of keys (robot:, start:, goal:, ...), "
+                               f"not {_toplevel_kind(data)}")
+        try:
+            problem = Problem.model_validate(data)
+        except ValidationError as exc:
+            try:
+                details = _joined(_describe_all(exc.errors(), where))
+            except Exception as bug:  # noqa: BLE001 - a bug here must still give the user one line
+                details = _joined([f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()])
+                details += f" (message formatting failed: {type(bug).__name__})"
+            raise ProblemError(details) from None
     except ProblemError as exc:
-        raise ProblemError(f"{source}: {exc}") from None
-    data = yaml.safe_load(text)
-    if not isinstance(data, dict):
-        raise ProblemError(f"{source}: the top level must be a mapping of keys (robot:, start:, goal:, ...), "
-                           f"not a {type(data).__name__}")
-    try:
-        problem = Problem.model_validate(data)
-    except ValidationError as exc:
-        details = "; ".join(_describe(e, lines) for e in exc.errors())
-        raise ProblemError(f"{source}: {details}") from None
+        raise ProblemError(_one_line(f"{source}: {exc}")) from None
+    except RecursionError:
+        raise ProblemError(_one_line(f"{source}: nested too deeply to read; refused")) from None
     if problem.name is None:
         stem = Path(source).stem if source != "<string>" else "problem"
         problem = problem.model_copy(update={"name": stem})
     return problem
 
 
+def _decode(data: bytes, source: str) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ProblemError(f"{source}: line {line}, column {column}: byte 0x{data[exc.start]:02x} is not UTF-8 text; "
+                           f"save the file as UTF-8") from None
+
+
 def load_problem(path: str | Path) -> Problem:
-    """Read and validate a problem file (see :func:`parse_problem`)."""
+    """Read and validate a problem file (see :func:`parse_problem`).
+
+    The size is checked before reading (:data:`MAX_FILE_BYTES`), and reading stops after
+    that many bytes whatever the file is (a device, a pipe), so memory stays bounded.
+    """
     path = Path(path)
     try:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise ProblemError(f"{path}: is {size} bytes; problem files are limited to {MAX_FILE_BYTES} bytes")
-        text = path.read_text(encoding="utf-8")
+            raise ProblemError(f"{path}: is {size} bytes; problem files are limited to {MAX_FILE_BYTES} bytes "
+                               f"(MAX_FILE_BYTES)")
+        with path.open("rb") as handle:
+            data = handle.read(MAX_FILE_BYTES + 1)
+            while len(data) <= MAX_FILE_BYTES:  # a pipe may deliver its bytes in pieces
+                piece = handle.read(MAX_FILE_BYTES + 1 - len(data))
+                if not piece:
+                    break
+                data += piece
+        if len(data) > MAX_FILE_BYTES:
+            raise ProblemError(f"{path}: is larger than {MAX_FILE_BYTES} bytes; problem files are limited to "
+                               f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
     except ProblemError:
         raise
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProblemError(f"{path}: cannot be read: {exc}") from None
-    return parse_problem(text, str(path))
+    except FileNotFoundError:
+        raise ProblemError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ProblemError(f"{path}: is a directory, not a problem file") from None
+    except PermissionError:
+        raise ProblemError(f"{path}: permission denied") from None
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+    return parse_problem(_decode(data, str(path)), str(path))

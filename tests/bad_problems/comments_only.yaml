@@ -1,0 +1,2 @@
+# bad input: comments and nothing else
+# a problem file with only comments

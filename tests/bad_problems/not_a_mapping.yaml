@@ -1,0 +1,3 @@
+# bad input: a list at the top level
+- robot
+- start

@@ -1,0 +1,2 @@
+# bad input: a single string
+just some text
