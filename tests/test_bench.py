@@ -1,0 +1,70 @@
+"""The benchmark runs end to end and writes a complete results file; timings are never asserted."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from hatopt import bench
+
+
+def _positive(summary: dict) -> bool:
+    return summary["n"] > 0 and all(v is not None and v > 0 for v in summary["values"])
+
+
+def test_short_benchmark_writes_every_case_with_positive_figures(tmp_path):
+    out = tmp_path / "bench.json"
+    returned = bench.run(short=True, repeats=1, out=out, quiet=True)
+    results = json.loads(out.read_text())
+    assert results["mode"] == "short" and results["repeats"] == 1
+    assert results["cases"] == json.loads(json.dumps(returned["cases"]))
+    for key in ("platform", "python", "casadi", "cpu_count"):
+        assert results["machine"][key], key
+
+    by_kind: dict = {}
+    for case in results["cases"]:
+        by_kind.setdefault(case["kind"], []).append(case)
+
+    hat = [c for c in by_kind["collocation"] if c["problem"] == "hat_3r"]
+    assert [c["intervals"] for c in hat] == list(bench.SHORT_INTERVALS)
+    for case in hat:
+        assert case["success"], case["statuses"]
+        for key in ("build_time_s", "solve_time_s", "time_per_iteration_s", "ipopt_t_wall_total_s",
+                    "function_eval_s"):
+            assert _positive(case[key]), (case["id"], key)
+        assert case["iterations"]["min"] > 0
+        assert case["function_eval_keys_missing"] == [], "casadi's stats lost a t_wall_nlp_* key"
+        assert 0 < case["function_eval_fraction"]["median"] < 1
+
+    (arm,) = [c for c in by_kind["collocation"] if c["problem"] == "arm_2r"]
+    if arm.get("skipped"):
+        assert "planar_ik" in arm["note"] and arm["note"] in results["notes"]
+    else:
+        assert _positive(arm["solve_time_s"]) and arm["iterations"]["min"] > 0
+
+    (verify_case,) = by_kind["verify"]
+    assert verify_case["intervals"] == 50 and _positive(verify_case["time_s"])
+    assert {c["plots"] for c in by_kind["cli"]} == {True, False}
+    for case in by_kind["cli"]:
+        assert case["runs"] == 1 and _positive(case["wall_time_s"])
+        assert all(isinstance(code, int) for code in case["returncodes"])
+
+    exponents = results["fitted_exponents"]
+    assert exponents["intervals"] == list(bench.SHORT_INTERVALS)
+    for key in ("time_per_iteration", "solve_time"):
+        assert isinstance(exponents[key], float) and math.isfinite(exponents[key]), key
+    assert any("time/iteration" in t["target"] for t in results["targets"])
+
+
+def test_fit_exponent_recovers_a_power_law():
+    sizes = [25, 50, 100, 200, 400]
+    assert bench.fit_exponent(sizes, [3e-4 * n**1.3 for n in sizes]) == pytest.approx(1.3)
+    assert bench.fit_exponent([50, 50], [1.0, 2.0]) is None
+
+
+def test_bad_repeats_is_a_usage_error(tmp_path, capsys):
+    assert bench.main(["--repeats", "0", "--out", str(tmp_path / "bench.json")]) == 2
+    assert "--repeats must be at least 1" in capsys.readouterr().err
+    assert not (tmp_path / "bench.json").exists()
