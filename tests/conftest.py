@@ -8,26 +8,24 @@ from pathlib import Path
 
 import pytest
 
-from hatopt.baseline import plan_baseline
-from hatopt.collocation import transcribe_and_solve
+from hatopt.diagnose import precheck
+from hatopt.pipeline import plan
 from hatopt.problem import load_problem
-from hatopt.verify import verify
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = sorted((ROOT / "problems").glob("*.yaml"))
 
 
 class Solved:
-    """A problem with its model, both plans and both verdicts."""
+    """A problem with its model, both plans and both verdicts (the pipeline's, without files)."""
 
     def __init__(self, problem):
         self.problem = problem
         self.model = problem.build_model()
-        self.baseline = plan_baseline(problem, self.model)
-        self.result = transcribe_and_solve(problem, self.model, self.baseline.goal_solution.q,
-                                           self.baseline.trajectory)
-        self.baseline_verdict = verify(problem, self.model, self.baseline.trajectory)
-        self.verdict = verify(problem, self.model, self.result.trajectory)
+        plans = plan(problem, self.model, precheck(problem, self.model))
+        self.baseline, self.result = plans.baseline, plans.result
+        self.baseline_verdict, self.verdict = plans.baseline_verdict, plans.verdict
+        self.extra = plans.extra
 
 
 _cache: dict = {}

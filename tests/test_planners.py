@@ -49,7 +49,9 @@ def test_optimum_is_feasible_and_beats_a_feasible_baseline(path):
     tol = run.problem.verify.limit_rel_tol
     assert np.all(np.array(verdict.peak_torque) <= np.array(verdict.torque_limit) * (1 + tol))
     assert np.all(np.array(verdict.peak_velocity) <= np.array(verdict.velocity_limit) * (1 + tol))
-    if run.baseline_verdict.feasible:
+    if run.problem.duration_free:  # minimum time: at least as fast as the time-scaled quintic
+        assert verdict.duration_s <= run.baseline_verdict.duration_s
+    elif run.baseline_verdict.feasible:
         assert verdict.effort <= run.baseline_verdict.effort
 
 

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from hatopt.trajectory import HermiteSimpsonTrajectory
+from hatopt.schemes import HermiteSimpson
+from hatopt.trajectory import PolynomialTrajectory
 from hatopt.verify import interval_defects, limit_violations, verify
 
 
 def _hermite_simpson_from(trajectory, n, torque_scale=1.0):
     t = np.linspace(0.0, trajectory.duration, 2 * n + 1)
     s = trajectory.sample(t)
-    return HermiteSimpsonTrajectory(knots=np.linspace(0.0, trajectory.duration, n + 1), q=s["q"], v=s["v"],
-                                    a=s["a"], tau=s["tau"] * torque_scale)
+    return PolynomialTrajectory.from_nodes(HermiteSimpson(), np.linspace(0.0, trajectory.duration, n + 1), s["q"].T,
+                                           s["v"].T, s["a"].T, s["tau"].T * torque_scale)
 
 
 def test_reintegration_accepts_consistent_torques_and_rejects_wrong_ones(hat_3r):

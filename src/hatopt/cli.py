@@ -13,18 +13,22 @@ from pathlib import Path
 
 import click
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 from .ik import JointLimitError, UnreachableGoalError
 from .problem import ProblemError, load_problem
+from .report import duration_text
 
 DEFAULT_OUT = Path("results")
 EXIT_FEASIBLE, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
 
 MAX_VIOLATIONS_SHOWN = 5  # per planner on the terminal; report.md lists them all
 
-err = Console(stderr=True, highlight=False)
-out = Console(highlight=False)
+# markup off: messages carry user text (file names, keys) that may contain [brackets]
+err = Console(stderr=True, highlight=False, markup=False)
+out = Console(highlight=False, markup=False)
 if not out.is_terminal:
     out.width = 120  # pipes and CI logs: keep the summary table unwrapped
 
@@ -33,19 +37,19 @@ def _load(path: str):
     try:
         return load_problem(path)
     except ProblemError as exc:
-        err.print(f"[bold red]error:[/] {exc}", markup=True, soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
 
 
 def _summary(report: dict) -> Table:
-    table = Table(title=f"{report['problem']}: {report['duration_s']:g} s, "
+    table = Table(title=f"{report['problem']}: {duration_text(report)}, "
                         f"{report['transcription']['intervals']} intervals")
     for column in ("planner", "feasible", "effort N²m²s", "|τ|/limit", "solve s", "iter", "violations"):
         table.add_column(column, justify="right" if column not in ("planner", "feasible") else "left", no_wrap=True)
     for name, p in report["planners"].items():
         ratio = max(t / lim for t, lim in zip(p["peak_torque"], p["torque_limit"]))
         table.add_row(
-            name, "[green]yes[/]" if p["feasible"] else "[red]no[/]", f"{p['effort']:.4g}", f"{ratio:.2f}",
+            name, Text("yes", "green") if p["feasible"] else Text("no", "red"), f"{p['effort']:.4g}", f"{ratio:.2f}",
             "—" if p.get("solve_time_s") is None else f"{p['solve_time_s']:.3f}",
             "—" if p.get("iterations") is None else str(p["iterations"]), str(len(p["violations"])),
         )
@@ -64,7 +68,7 @@ def _solve_one(path: str, out_dir: Path, plots: bool) -> tuple[int, dict | None]
         outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
     if outcome.report.get("impossible"):
         for reason in outcome.report["reasons"]:
-            err.print(f"[bold red]impossible:[/] {path}: {reason}", markup=True, soft_wrap=True)
+            err.print(f"[bold red]impossible:[/] {escape(f'{path}: {reason}')}", markup=True, soft_wrap=True)
         err.print(f"wrote the reasons to {outcome.folder}/report.json")
         return EXIT_INFEASIBLE, outcome.report
     for planner, entry in outcome.report["planners"].items():
@@ -145,7 +149,7 @@ def validate(files, as_json):
             out.print_json(json.dumps(problem.model_dump(mode="json")))
         else:
             out.print(f"{f}: ok ({problem.robot.n_joints} joints, {problem.transcription.intervals} intervals, "
-                      f"{problem.duration_s:g} s)")
+                      f"duration {problem.duration_s if problem.duration_free else f'{problem.duration_s:g} s'})")
 
 
 @main.command()

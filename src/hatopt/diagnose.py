@@ -55,9 +55,11 @@ def precheck(problem: Problem, model: pin.Model) -> tuple[IKSolution, list[IKSol
     if not holdable:
         reasons += holding_shortfall(model, chosen.q, f"at the goal ({chosen.branch})")
     fastest = min(minimum_travel_time(model, problem.q_start, s.q) for s in solutions)
-    if problem.duration_s < fastest:
+    longest, field = ((problem.duration_bounds_s[1], "duration_bounds_s upper bound") if problem.duration_free
+                      else (problem.duration_s, "duration_s"))
+    if longest < fastest:
         reasons.append(
-            f"duration_s {problem.duration_s:g} s is shorter than the {fastest:.3g} s the joints need to reach "
+            f"{field} {longest:g} s is shorter than the {fastest:.3g} s the joints need to reach "
             f"the goal at their velocity limits"
         )
     if reasons:

@@ -13,13 +13,23 @@ import tempfile
 from pathlib import Path
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
-def atomic_path(target: str | Path):
-    """Yield a temporary path beside ``target``; rename it onto ``target`` only on success."""
+def atomic_path(target: str | Path, suffix: str = ".tmp"):
+    """Yield a temporary path beside ``target``; rename it onto ``target`` only on success.
+
+    ``suffix`` is the temporary file's ending, for writers that pick a format from the name.
+    """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; results are ordinary files
     try:
         yield Path(tmp)
         os.replace(tmp, target)

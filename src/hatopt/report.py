@@ -61,6 +61,14 @@ def trajectory_csv(trajectory: Trajectory) -> str:
     return buffer.getvalue()
 
 
+def duration_text(report: dict) -> str:
+    """The problem's duration in words: seconds, or free with the optimum found."""
+    if report["duration_s"] == "free":
+        return f"free (optimum {report['minimum_time']['optimal_duration_s']:.3f} s)" if "minimum_time" in report \
+            else "free"
+    return f"{report['duration_s']:g} s"
+
+
 def _fmt_list(values, digits=3) -> str:
     return ", ".join(f"{v:.{digits}g}" for v in values)
 
@@ -76,7 +84,7 @@ def markdown(report: dict) -> str:
         "",
         report["description"] or "",
         "",
-        f"Source: `{report['source']}` · duration {report['duration_s']:g} s · "
+        f"Source: `{report['source']}` · duration {duration_text(report)} · "
         f"{report['transcription']['method']}, {report['transcription']['intervals']} intervals · "
         f"hatopt {report['hatopt_version']}",
         "",
@@ -105,6 +113,16 @@ def markdown(report: dict) -> str:
             lines.append("")
             lines.extend(f"- {v}" for v in p["violations"])
             lines.append("")
+    if "minimum_time" in report:
+        lines += [f"**Minimum time:** {report['minimum_time']['verdict']}.", ""]
+    if "refinement" in report:
+        refinement = report["refinement"]
+        lines += [f"**Mesh refinement** to a re-integration gap below {refinement['tolerance']:g} per interval "
+                  f"({'reached' if refinement['converged'] else 'NOT reached'}):", "",
+                  "| round | intervals | max gap (rad, rad/s) | solver status | iterations |", "|---|---|---|---|---|"]
+        lines += [f"| {r['round']} | {r['intervals']} | {r['max_estimate']:.3g} | {r['solver_status']} "
+                  f"| {r['iterations']} |" for r in refinement["rounds"]]
+        lines.append("")
     for note in report.get("notes", []):
         lines.append(f"> {note}")
         lines.append("")
@@ -145,7 +163,7 @@ def comparison_markdown(reports: list[dict]) -> str:
     ]
     for report in reports:
         if report.get("impossible"):
-            lines.append(f"| {report['problem']} | — | impossible | — | — | {report['duration_s']:g} | — | — "
+            lines.append(f"| {report['problem']} | — | impossible | — | — | {duration_text(report)} | — | — "
                          f"| {len(report['reasons'])} |")
         for name, p in report["planners"].items():
             ratio = max(t / lim for t, lim in zip(p["peak_torque"], p["torque_limit"]))

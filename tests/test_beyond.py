@@ -1,0 +1,111 @@
+"""Beyond the tutorial: every transcription agrees, minimum time, refinement, collision-free placement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, solved
+from hatopt.diagnose import precheck
+from hatopt.geometry import min_clearance_along
+from hatopt.pipeline import plan, solve_problem
+from hatopt.problem import Refine, Transcription, load_problem
+
+HAT = ROOT / "problems" / "hat_3r.yaml"
+
+
+def _variant(path=HAT, **updates):
+    problem = load_problem(path)
+    return problem.model_copy(update=updates)
+
+
+def _solve(problem):
+    model = problem.build_model()
+    return plan(problem, model, precheck(problem, model))
+
+
+def test_every_transcription_converges_to_the_same_optimal_effort():
+    """rockit's practice: one problem, every scheme, refined meshes agree within their accuracy.
+
+    A strongly smoothed hat_3r (jerk weight 0.1) has one smooth optimum, so the schemes must agree.
+    """
+    base = load_problem(HAT)
+    objective = base.objective.model_copy(update={"jerk": 0.1})
+    efforts = {}
+    for method, degree in (("hermite-simpson", 3), ("radau", 3), ("radau", 2), ("trapezoidal", 3)):
+        for n in (20, 80):
+            run = _solve(base.model_copy(update={
+                "objective": objective, "transcription": Transcription(method=method, degree=degree, intervals=n)}))
+            assert run.result.success, (method, n, run.result.status)
+            efforts[(method, degree, n)] = run.verdict.effort
+    reference = efforts[("hermite-simpson", 3, 80)]
+    for (method, degree, n), effort in efforts.items():
+        # coarse meshes within their (scheme-dependent) accuracy, fine ones close to the reference
+        tolerance = {"hermite-simpson": 1e-3, "radau": 2e-2, "trapezoidal": 3e-2}[method] if n == 20 else \
+            {"hermite-simpson": 1e-6, "radau": 1e-3, "trapezoidal": 5e-3}[method]
+        assert effort == pytest.approx(reference, rel=tolerance), (method, degree, n, effort, reference)
+    for method, degree in (("radau", 2), ("trapezoidal", 3)):  # the error shrinks as the mesh is refined
+        assert abs(efforts[(method, degree, 80)] - reference) < abs(efforts[(method, degree, 20)] - reference)
+
+
+def _min_time(torque=(12.0, 6.0, 2.0), hat_mass=0.2):
+    problem = load_problem(ROOT / "problems" / "hat_3r_min_time.yaml")
+    limits = problem.robot.joint_limits.model_copy(update={"torque_Nm": list(torque)})
+    problem = problem.model_copy(update={
+        "robot": problem.robot.model_copy(update={"joint_limits": limits}),
+        "hat": problem.hat.model_copy(update={"mass_kg": hat_mass}),
+    })
+    run = _solve(problem)
+    assert run.result.success, run.result.status
+    return problem, run
+
+
+def test_minimum_time_grows_with_the_hat_and_shrinks_with_stronger_motors():
+    _, nominal = _min_time()
+    _, strong = _min_time(torque=(18.0, 9.0, 3.0))
+    _, heavy = _min_time(hat_mass=0.5)
+    t_nominal, t_strong, t_heavy = (r.result.duration_s for r in (nominal, strong, heavy))
+    assert t_strong < t_nominal < t_heavy, (t_strong, t_nominal, t_heavy)
+    summary = nominal.extra["minimum_time"]
+    assert summary["optimal_duration_s"] == pytest.approx(t_nominal)
+    # the quintic, time-scaled uniformly, needs longer: its own limits check, independent of T*
+    assert summary["baseline_min_duration_s"] > t_nominal
+    assert "faster than the quintic baseline" in summary["verdict"]
+
+
+def test_fixed_duration_around_the_minimum_time_is_feasible_above_and_infeasible_below(tmp_path):
+    problem, run = _min_time()
+    t_star = run.result.duration_s
+    above = _solve(problem.model_copy(update={"duration_s": 1.05 * t_star}))
+    assert above.verdict.feasible, above.verdict.violations
+    # 0.9 T* is infeasible: caught before the solver (velocity limits) or by Ipopt; never a crash
+    outcome = solve_problem(problem.model_copy(update={"duration_s": 0.9 * t_star}), "test", tmp_path, plots=False)
+    assert not outcome.feasible
+    report = outcome.report
+    assert report.get("impossible") or report["planners"]["collocation"]["solver_status"] != "Solve_Succeeded"
+
+
+def test_refinement_reaches_the_requested_tolerance():
+    problem = _variant(transcription=Transcription(intervals=20), refine=Refine(tolerance=1e-5, max_rounds=8))
+    run = _solve(problem)
+    refinement = run.extra["refinement"]
+    assert refinement["converged"]
+    rounds = refinement["rounds"]
+    assert rounds[0]["intervals"] == 20 and rounds[-1]["intervals"] > 20
+    assert rounds[-1]["max_estimate"] < 1e-5
+    # the estimate is the verifier's own re-integration gap, measured again on the final plan
+    assert max(run.verdict.max_interval_defect_q_rad, run.verdict.max_interval_defect_v_rad_s) < 1e-5
+    assert run.verdict.feasible, run.verdict.violations
+
+
+def test_head_problem_baseline_hits_the_head_and_the_optimum_keeps_the_margin():
+    run = solved(ROOT / "problems" / "hat_3r_head.yaml")
+    problem, model = run.problem, run.model
+    margin = problem.scene.margin_m
+    assert run.baseline_verdict.min_clearance_m < 0
+    assert any(v.startswith("clearance: brim/head") for v in run.baseline_verdict.violations)
+    assert run.verdict.feasible, run.verdict.violations
+    # coal, at 2 kHz (twice the verifier's rate), over the whole motion
+    found = min_clearance_along(model, problem.scene, problem.hat, run.result.trajectory, rate_hz=2000.0)
+    assert found["min_clearance_m"] >= margin - 1e-6, found
+    assert np.isclose(found["min_clearance_m"], run.verdict.min_clearance_m, atol=1e-3)
