@@ -24,9 +24,15 @@ class BaselinePlan:
     ik_solutions: list[IKSolution]
 
 
+def controls_orientation(model: pin.Model) -> bool:
+    """A planar arm sets the gripper's angle as well as its position only with three or more joints."""
+    return model.nv >= 3
+
+
 def goal_configurations(problem: Problem, model: pin.Model) -> tuple[IKSolution, list[IKSolution]]:
     """Every IK branch of the goal within the joint limits, and the one the problem's rule picks."""
-    solutions = planar_ik(model, problem.goal.position_m, problem.goal_angle_rad, frame=problem.goal.frame)
+    angle = problem.goal_angle_rad if controls_orientation(model) else None
+    solutions = planar_ik(model, problem.goal.position_m, angle, frame=problem.goal.frame)
     chosen = select_branch(solutions, problem.q_start, rule=problem.goal.ik_branch)
     return chosen, solutions
 

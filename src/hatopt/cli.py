@@ -162,5 +162,14 @@ def eom(seed, states):
     click.echo(report(seed=seed, n_states=states))
 
 
+@main.command(context_settings={"ignore_unknown_options": True, "help_option_names": []})
+@click.argument("args", nargs=-1, type=click.UNPROCESSED)
+def bench(args):
+    """Benchmark build/solve times (--short, --repeats K, --out PATH; see benchmarks/)."""
+    from .bench import main as bench_main
+
+    sys.exit(bench_main(list(args)))
+
+
 if __name__ == "__main__":
     main()

@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from .baseline import controls_orientation
 from .problem import Problem
 from .robots import is_planar_z
 from .symbolic import SymbolicModel
@@ -123,7 +124,8 @@ def pose_error(model: pin.Model, sym: SymbolicModel, frame: str, q, position, an
     c, s = np.cos(angle), np.sin(angle)
     # z component of the vee of the skew part of R_goal^T R: sin(theta - angle) for planar rotations
     sin_error = c * rotation[1, 0] - s * rotation[0, 0]
-    return ca.vertcat(p[0] - position[0], p[1] - position[1], sin_error)
+    position_error = [p[0] - position[0], p[1] - position[1]]
+    return ca.vertcat(*position_error, sin_error) if controls_orientation(model) else ca.vertcat(*position_error)
 
 
 @dataclass

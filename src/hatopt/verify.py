@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .baseline import controls_orientation
 from .problem import Problem
 from .trajectory import Trajectory
 
@@ -202,7 +203,7 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
     )
     if position_error > settings.position_tol_m:
         violations.append(f"final pose: gripper is {position_error:.3g} m from the goal position")
-    if orientation_error > settings.orientation_tol_rad:
+    if orientation_error > settings.orientation_tol_rad and controls_orientation(model):
         violations.append(f"final pose: gripper orientation is off by {orientation_error:.3g} rad")
 
     gaps_q, gaps_v = interval_defects(model, trajectory, settings.rk4_step_s)
