@@ -7,6 +7,7 @@ Errors are one line on stderr, never a traceback.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -82,6 +83,20 @@ def _solve_one(path: str, out_dir: Path, plots: bool) -> tuple[int, dict | None]
     return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
 
 
+EXIT_INTERRUPTED = 130  # the shell's convention for Ctrl-C
+
+
+@contextlib.contextmanager
+def _interruptible():
+    """Ctrl-C ends the run with one line and exit code 130. Files are written only after a
+    problem is solved, each renamed into place, so what was already in results/ is intact."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        err.print("interrupted: the problem being solved wrote nothing; earlier results are intact")
+        sys.exit(EXIT_INTERRUPTED)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="hatopt")
 def main():
@@ -95,7 +110,8 @@ def main():
 @click.option("--plots/--no-plots", default=True, show_default=True, help="Write the PNG plots and GIF.")
 def solve(files, out_dir, plots):
     """Solve problem FILES with both planners, verify, and write reports and plots."""
-    codes = [_solve_one(f, Path(out_dir), plots)[0] for f in files]
+    with _interruptible():
+        codes = [_solve_one(f, Path(out_dir), plots)[0] for f in files]
     sys.exit(max(codes))
 
 
@@ -109,11 +125,12 @@ def compare(files, out_dir, plots):
     from .report import comparison_markdown
 
     reports, codes = [], []
-    for f in files:
-        code, report = _solve_one(f, Path(out_dir), plots)
-        codes.append(code)
-        if report is not None:
-            reports.append(report)
+    with _interruptible():
+        for f in files:
+            code, report = _solve_one(f, Path(out_dir), plots)
+            codes.append(code)
+            if report is not None:
+                reports.append(report)
     target = write_text(Path(out_dir) / "comparison.md", comparison_markdown(reports))
     out.print(f"wrote {target}")
     sys.exit(max(codes))

@@ -135,13 +135,15 @@ def markdown(report: dict) -> str:
 
 
 def write_results(folder: Path, report: dict, trajectories: dict[str, Trajectory]) -> list[Path]:
-    """Write report.json, report.md and one CSV per planner into ``folder``, each atomically."""
-    written = []
-    for name, trajectory in trajectories.items():
-        written.append(write_text(folder / f"trajectory_{name}.csv", trajectory_csv(trajectory)))
-    written.append(write_text(folder / "report.json", json.dumps(report, indent=2, default=_jsonable) + "\n"))
-    written.append(write_text(folder / "report.md", markdown(report)))
-    return written
+    """Write report.json, report.md and one CSV per planner into ``folder``.
+
+    Every text is made before any file is touched, and each file is then renamed into place:
+    a failure while preparing the results leaves the previous ones exactly as they were.
+    """
+    texts = {f"trajectory_{name}.csv": trajectory_csv(trajectory) for name, trajectory in trajectories.items()}
+    texts["report.json"] = json.dumps(report, indent=2, default=_jsonable) + "\n"
+    texts["report.md"] = markdown(report)
+    return [write_text(folder / name, text) for name, text in texts.items()]
 
 
 def _jsonable(value):
