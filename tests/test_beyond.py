@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
-from conftest import ROOT, solved
+from conftest import ROOT, run_cli, solved
 from hatopt.diagnose import precheck
 from hatopt.geometry import min_clearance_along
 from hatopt.pipeline import plan, solve_problem
@@ -109,3 +111,14 @@ def test_head_problem_baseline_hits_the_head_and_the_optimum_keeps_the_margin():
     found = min_clearance_along(model, problem.scene, problem.hat, run.result.trajectory, rate_hz=2000.0)
     assert found["min_clearance_m"] >= margin - 1e-6, found
     assert np.isclose(found["min_clearance_m"], run.verdict.min_clearance_m, atol=1e-3)
+
+
+def test_pareto_sweep_from_the_minimum_time(tmp_path):
+    result = run_cli("pareto", HAT, "--points", "3", "--factor", "2.5", "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    data = json.loads((tmp_path / "hat_3r" / "pareto.json").read_text())
+    durations = [p["duration_s"] for p in data["points"]]
+    efforts = [p["effort"] for p in data["points"]]
+    assert durations[0] > data["minimum_time_s"] and durations[-1] == pytest.approx(2.5 * data["minimum_time_s"])
+    assert efforts[0] > efforts[-1]  # more time, less effort
+    assert (tmp_path / "hat_3r" / "pareto.png").stat().st_size > 10_000

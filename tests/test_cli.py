@@ -85,6 +85,9 @@ def test_solver_failure_exits_1(tmp_path):
     assert report["planners"]["collocation"]["feasible"] is False
     assert report["planners"]["collocation"]["solver_status"] == "Infeasible_Problem_Detected"
     assert "locally infeasible" in " ".join(result.stderr.split())
+    # the constraints violated at the last iterate, grouped by name, joint or component and node span
+    violations = report["planners"]["collocation"]["violations"]
+    assert any(v.startswith("last iterate: ") and " by up to " in v for v in violations), violations
 
 
 @pytest.mark.parametrize("old, new, fragment", [

@@ -11,12 +11,16 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+import pinocchio as pin
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import ROOT
 from hatopt.problem import Problem, ProblemError, parse_problem
+from hatopt.robots import Payload, planar_arm
+from hatopt.symbolic import SymbolicModel
 
 HAT_TEXT = (ROOT / "problems" / "hat_3r.yaml").read_text()
 HAT_DATA = yaml.safe_load(HAT_TEXT)
@@ -163,3 +167,24 @@ def test_a_numeric_field_validates_or_is_named_in_the_refusal(path, value):
         (field, value, got)
     assert (list(got) if isinstance(value, list) else [got]) == [float(v) if isinstance(got, float) else v
                                                                   for v in numbers], (field, value, got)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(1, 5).flatmap(lambda n: st.tuples(
+    st.lists(st.floats(0.05, 1.0), min_size=n, max_size=n),  # lengths
+    st.lists(st.floats(0.01, 5.0), min_size=n, max_size=n),  # masses
+    st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n),  # centre-of-mass fractions
+    st.floats(0.0, 2.0),  # hat mass
+    st.integers(0, 2**31 - 1),  # seed of the states
+)))
+def test_random_planar_models_keep_the_casadi_pinocchio_agreement(case):
+    lengths, masses, fractions, hat_mass, seed = case
+    payload = Payload(hat_mass, (0.1, -0.02, 0.0), np.diag([1e-4, 2e-4, 3e-4])) if hat_mass > 0 else None
+    model = planar_arm(lengths, masses=masses, com_fractions=fractions, payload=payload)
+    data = model.createData()
+    rnea = SymbolicModel(model).rnea()
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        q, v, a = (rng.uniform(-3, 3, model.nv) for _ in range(3))
+        np.testing.assert_allclose(np.array(rnea(q, v, a)).ravel(), pin.rnea(model, data, q, v, a), atol=1e-10,
+                                   rtol=1e-12)

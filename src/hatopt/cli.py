@@ -139,6 +139,39 @@ def compare(files, out_dir, plots):
 @main.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
+@click.option("--points", default=8, show_default=True, type=click.IntRange(2, 100), help="Durations in the sweep.")
+@click.option("--factor", default=3.0, show_default=True, type=click.FloatRange(1.05, 20.0),
+              help="The sweep goes from T* to FACTOR x T*.")
+def pareto(file, out_dir, points, factor):
+    """Minimum time T*, then minimum effort at durations from T* to FACTOR x T*: OUT/NAME/pareto.*"""
+    from rich.progress import Progress
+
+    from .diagnose import ImpossibleProblem
+    from .pareto import sweep, write_sweep
+
+    problem = _load(file)
+    with _interruptible(), Progress(console=err, transient=True) as progress:
+        task = progress.add_task(f"{problem.name}: minimum time, then {points} durations", total=points)
+        try:
+            data = sweep(problem, points, factor, on_point=lambda i, n: progress.update(task, completed=i))
+        except (ImpossibleProblem, RuntimeError) as exc:
+            err.print(f"impossible: {file}: {exc}", soft_wrap=True)
+            sys.exit(EXIT_INFEASIBLE)
+    folder = Path(out_dir) / problem.name
+    files = write_sweep(folder, data)
+    table = Table(title=f"{problem.name}: T* = {data['minimum_time_s']:.3f} s")
+    for column in ("duration s", "effort N²m²s", "feasible", "iter"):
+        table.add_column(column, justify="right")
+    for row in data["points"]:
+        table.add_row(f"{row['duration_s']:.3f}", f"{row['effort']:.4g}", "yes" if row["feasible"] else "no",
+                      str(row["iterations"]))
+    out.print(table)
+    out.print(f"wrote {len(files)} files to {folder}/")
+
+
+@main.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
 def workspace(file, out_dir):
     """Plot the valid workspace of FILE's arm: reachable set, brim-horizontal region, goal."""
     from .baseline import goal_configurations

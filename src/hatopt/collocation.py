@@ -175,7 +175,7 @@ class Transcription:
         pose = pose_error(model, self.sym, problem.goal.frame, Q[:, -1], problem.goal.position_m,
                           problem.goal_angle_rad)
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
-                                  "m or rad", "node"))
+                                  "(m, or sin of the angle error)", "node"))
         if path_constraints is not None:
             self._path_blocks(*path_constraints)
         self._bounds()
@@ -327,8 +327,8 @@ class Transcription:
                     label = self._component_name(block, r) if block.name in ("final pose", "clearance") \
                         else f"joint {r + 1}"
                     span = f"{bad[0] + 1}" if bad.size == 1 else f"{bad[0] + 1}–{bad[-1] + 1}"
-                    messages.append(f"{block.name} {label}, {block.columns}s {span}, by up to "
-                                    f"{excess[r, bad].max():.3g} {block.unit}")
+                    where = f", {block.columns}s {span}," if cols > 1 else ""
+                    messages.append(f"{block.name} {label}{where} by up to {excess[r, bad].max():.3g} {block.unit}")
         return messages
 
     def _component_name(self, block, row):

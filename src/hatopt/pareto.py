@@ -1,0 +1,72 @@
+"""Effort against duration: how much cheaper the placement gets when it may take longer.
+
+First the minimum time T* (the problem with ``duration_s: free``), then the fixed-duration
+minimum-effort problem at durations from T* to ``factor`` × T*, each solved (and verified)
+as ``hatopt solve`` would. Writes ``pareto.json``, ``pareto.csv`` and ``pareto.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .diagnose import precheck
+from .files import atomic_path, write_text
+from .pipeline import plan
+from .plots import plt
+from .problem import Problem
+
+DEFAULT_POINTS = 8
+DEFAULT_FACTOR = 3.0
+
+
+def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAULT_FACTOR, on_point=None) -> dict:
+    """T* and the minimum effort at ``points`` durations in [T*, factor·T*] (geometric spacing)."""
+    model = problem.build_model()
+    free = problem.model_copy(update={"duration_s": "free"})
+    goal = precheck(free, model)
+    fastest = plan(free, model, goal)
+    if not fastest.result.success:
+        raise RuntimeError(f"the minimum-time problem did not solve: {fastest.result.status}")
+    t_star = fastest.result.duration_s
+    rows = []
+    # just above T* the fixed-time problem is barely feasible; start the sweep a hair above it
+    for i, duration in enumerate(t_star * np.geomspace(1.01, factor, points)):
+        fixed = problem.model_copy(update={"duration_s": float(duration)})
+        run = plan(fixed, model, goal)  # as `hatopt solve` would: warm-started from the baseline
+        rows.append({"duration_s": float(duration), "effort": run.verdict.effort, "feasible": run.verdict.feasible,
+                     "iterations": run.result.iterations, "solver_status": run.result.status})
+        if on_point is not None:
+            on_point(i + 1, points)
+    return {"problem": problem.name, "minimum_time_s": t_star, "factor": factor, "points": rows}
+
+
+def write_sweep(folder: Path, data: dict) -> list[Path]:
+    """pareto.json, pareto.csv and pareto.png in ``folder``."""
+    folder = Path(folder)
+    lines = ["duration_s,effort,feasible,iterations"] + [
+        f"{r['duration_s']:.6g},{r['effort']:.8g},{int(r['feasible'])},{r['iterations']}" for r in data["points"]]
+    written = [write_text(folder / "pareto.json", json.dumps(data, indent=2) + "\n"),
+               write_text(folder / "pareto.csv", "\n".join(lines) + "\n")]
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    durations = np.array([r["duration_s"] for r in data["points"]])
+    efforts = np.array([r["effort"] for r in data["points"]])
+    ok = np.array([r["feasible"] for r in data["points"]])
+    ax.plot(durations, efforts, "-", color="#1f77b4", lw=1.5, label="minimum effort at a fixed duration")
+    ax.scatter(durations[ok], efforts[ok], color="#1f77b4", zorder=3, label="feasible (verified)")
+    if (~ok).any():
+        ax.scatter(durations[~ok], efforts[~ok], marker="x", color="#d62728", zorder=3, label="not feasible")
+    ax.axvline(data["minimum_time_s"], color="#d62728", ls="--", lw=1.2,
+               label=f"minimum time T* = {data['minimum_time_s']:.3f} s")
+    ax.set_xlabel("duration T (s)")
+    ax.set_ylabel("effort ∫Στ² dt (N²·m²·s)")
+    ax.set_title(f"{data['problem']}: effort against duration")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8.5)
+    fig.tight_layout()
+    with atomic_path(folder / "pareto.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return written + [folder / "pareto.png"]
