@@ -562,15 +562,19 @@ def _gripper_path(model, data, traj, n: int = 200):
     return np.array([forward_points(model, data, q)[0][-1] for q in traj.sample(t)["q"]])
 
 
-def plot_snapshots(problem, model, path: Path, trajectories: dict, n_snapshots: int = N_SNAPSHOTS) -> Path:
-    """Stroboscopic poses of the arm and hat, one panel per planner, opacity rising with time."""
+def _panels(problem, model, trajectories):
+    """What every one-panel-per-planner figure needs: names, colours, data, bounds, height/width."""
     names = list(trajectories)
-    colors = planner_colors(names)
-    data = model.createData()
     lo, hi = _scene_bounds(problem, model, trajectories)
     width, height = hi - lo
+    return names, planner_colors(names), model.createData(), (lo, hi), height / width
+
+
+def plot_snapshots(problem, model, path: Path, trajectories: dict, n_snapshots: int = N_SNAPSHOTS) -> Path:
+    """Stroboscopic poses of the arm and hat, one panel per planner, opacity rising with time."""
+    names, colors, data, (lo, hi), aspect = _panels(problem, model, trajectories)
     panel_w = 4.6
-    panel_h = max(2.5, min(7.0, panel_w * height / width))
+    panel_h = max(2.5, min(7.0, panel_w * aspect))
     fig, axes = plt.subplots(1, len(names), figsize=(panel_w * len(names) + 0.4, panel_h + 1.6), squeeze=False,
                              sharey=True)
     axes = axes[0]
@@ -633,13 +637,9 @@ class _BlitPillowWriter(animation.PillowWriter):
 def animate(problem, model, path: Path, trajectories: dict, fps: int = GIF_FPS, dpi: int = GIF_DPI) -> Path:
     """A GIF of every planner side by side at ``fps`` frames per second of motion (looping)."""
     path = Path(path)
-    names = list(trajectories)
-    colors = planner_colors(names)
-    data = model.createData()
-    lo, hi = _scene_bounds(problem, model, trajectories)
-    width, height = hi - lo
+    names, colors, data, (lo, hi), aspect = _panels(problem, model, trajectories)
     panel_w = 3.4
-    axes_h = min(5.0, max(1.6, (panel_w - 0.55) * height / width))
+    axes_h = min(5.0, max(1.6, (panel_w - 0.55) * aspect))
     fig, axes = plt.subplots(1, len(names), figsize=(panel_w * len(names), axes_h + 1.25), squeeze=False,
                              dpi=dpi)
     axes = axes[0]
