@@ -382,6 +382,10 @@ def plot_workspace(problem, model, path: Path, ik_solutions=None) -> Path:
 
     ax.scatter([0], [0], marker="s", s=60, color="black", zorder=6)
     handles.append(Line2D([], [], marker="s", color="black", ls="none", label="shoulder (origin)"))
+    if problem.scene is not None:
+        _draw_obstacles(ax, problem.scene)
+        handles.append(Patch(facecolor=OBSTACLE_FACE, edgecolor=OBSTACLE_EDGE,
+                             label=f"obstacles (clearance ≥ {problem.scene.margin_m * 1000:g} mm)"))
 
     styles = {ELBOW_UP: "#2ca02c", ELBOW_DOWN: "#9467bd"}
     chosen = {s.branch for s in (ik_solutions or [])}
