@@ -1,4 +1,4 @@
-"""The ``hatopt`` command line: solve, compare, workspace, validate, eom.
+"""The ``hatopt`` command line: solve, compare, pareto, workspace, validate, eom, bench.
 
 Exit codes (``../shared/design.md``): 0 solved and feasible; 1 solved but not feasible,
 the goal impossible, or the solver failed (the report still says why); 2 bad input.
@@ -20,6 +20,7 @@ from rich.text import Text
 
 from .ik import JointLimitError, UnreachableGoalError
 from .problem import ProblemError, load_problem
+from .pareto import DEFAULT_FACTOR, DEFAULT_POINTS
 from .report import duration_text
 
 DEFAULT_OUT = Path("results")
@@ -139,8 +140,9 @@ def compare(files, out_dir, plots):
 @main.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
-@click.option("--points", default=8, show_default=True, type=click.IntRange(2, 100), help="Durations in the sweep.")
-@click.option("--factor", default=3.0, show_default=True, type=click.FloatRange(1.05, 20.0),
+@click.option("--points", default=DEFAULT_POINTS, show_default=True, type=click.IntRange(2, 100),
+              help="Durations in the sweep.")
+@click.option("--factor", default=DEFAULT_FACTOR, show_default=True, type=click.FloatRange(1.05, 20.0),
               help="The sweep goes from T* to FACTOR x T*.")
 def pareto(file, out_dir, points, factor):
     """Minimum time T*, then minimum effort at durations from T* to FACTOR x T*: OUT/NAME/pareto.*"""

@@ -1,28 +1,33 @@
 """Hat placement as a direct-collocation optimal control problem, solved by Ipopt.
 
-Transcription: separated Hermite–Simpson on N intervals of equal length h = T / N. The
-decision variables are q, v and a at the 2N + 1 nodes (knots and interval midpoints),
-stored node by node (stage order). The torques are *expressions*, tau = RNEA(q, v, a),
-evaluated by the CasADi model of ``symbolic`` mapped over all nodes: inverse dynamics is
-O(n) and needs no mass-matrix inverse, so the dynamics never appear as an ODE right-hand
-side. The collocation conditions per interval are
+Transcription (:class:`Transcription`): a scheme from ``schemes`` (Hermite–Simpson by
+default, trapezoidal, Radau) on a mesh of N intervals whose lengths are fractions of the
+duration T (uniform unless ``refine`` split some; T itself a variable when the duration is
+free). The decision variables are q, v and a at every node (knots and the scheme's interior
+points), stored node by node (stage order). The torques are *expressions*,
+tau = RNEA(q, v, a), of the CasADi model of ``symbolic`` mapped over all nodes: inverse
+dynamics is O(n) and needs no mass-matrix inverse. For Hermite–Simpson the collocation
+conditions per interval are
 
     q_m = (q_k + q_k+1) / 2 + h/8 (v_k - v_k+1)       v_m = (v_k + v_k+1) / 2 + h/8 (a_k - a_k+1)
     q_k+1 - q_k = h/6 (v_k + 4 v_m + v_k+1)           v_k+1 - v_k = h/6 (a_k + 4 a_m + a_k+1)
 
-Limits are hard: joint positions and velocities as variable bounds, torques as
-constraints on the RNEA expressions, at every node. The start state is fixed; at the end
-the arm is at rest (v = a = 0) with the gripper at the goal position and orientation.
+Limits are hard: joint positions and velocities as variable bounds, torques as constraints
+on the RNEA expressions, at every node and between the nodes (the Bernstein coefficients of
+each interpolant, see ``_limit_blocks``). The start state is fixed; at the end the arm is at
+rest (v = a = 0) with the gripper at the goal position (and orientation, 3 joints or more).
+Obstacle clearance, when the problem has a scene, is a path constraint at every node.
 
 Torques as expressions or as variables, measured on hat_3r (median of 3 solves, this
 machine): with tau = RNEA(q, v, a) as expressions, 29 iterations / 116 ms at N = 50 and
 26 / 495 ms at N = 200; with tau as extra variables and RNEA(q, v, a) = tau as equality
 constraints, 32 / 122 ms and 28 / 511 ms, to the same optimum (effort equal to 1e-5).
-Solve times tie; the expression form has a third fewer variables, so it is the one kept.
+Solve times tie; the expression form has a quarter fewer variables, so it is the one kept.
 
-The objective is a weighted sum of named terms integrated by Simpson's rule (effort
-∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)²), each divided by its value on the baseline so that
-weights are dimensionless. Ipopt is warm-started from the baseline.
+The objective is a weighted sum of named terms integrated by the scheme's quadrature
+(effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T), each divided by its value on the
+baseline so that weights are dimensionless. Ipopt is warm-started from the baseline (or,
+when refining, from the previous mesh's plan).
 """
 
 from __future__ import annotations
@@ -82,6 +87,7 @@ class CollocationResult:
     objective: float
     duration_s: float
     constraint_violations: list[str] = field(default_factory=list)
+    scales: dict = field(default_factory=dict)  # the cost terms' normalisers (see Transcription._objective)
     stats: dict = field(default_factory=dict, repr=False)
 
 
@@ -138,6 +144,7 @@ class _Block:
     upper: np.ndarray
     unit: str
     columns: str  # "node" or "interval"
+    column_numbers: np.ndarray | None = None  # global node/interval index of each column, if not 0, 1, ...
 
     @property
     def size(self) -> int:
@@ -152,7 +159,7 @@ class Transcription:
     """
 
     def __init__(self, problem: Problem, model: pin.Model, scheme: Scheme, fractions: np.ndarray,
-                 warm_start: Trajectory, path_constraints=None):
+                 warm_start: Trajectory, path_constraints=None, scales: dict | None = None):
         self.problem, self.model, self.scheme = problem, model, scheme
         self.fractions = np.asarray(fractions, float) / np.sum(fractions)
         n, N, m = model.nv, len(self.fractions), len(scheme.points)
@@ -169,9 +176,10 @@ class Transcription:
         self.H = H
         local = local_slices(m, N)
         self.local = local
+        self.polys = interval_polynomials(scheme, Q, V, A, self.tau, H)  # the plan between the nodes
         self.blocks: list[_Block] = []
         self._dynamics_blocks(Q, V, A, H, local)
-        self._limit_blocks(Q, V, A, H, local)
+        self._limit_blocks(Q, V, A, H)
         pose = pose_error(model, self.sym, problem.goal.frame, Q[:, -1], problem.goal.position_m,
                           problem.goal_angle_rad)
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
@@ -180,7 +188,7 @@ class Transcription:
             self._path_blocks(*path_constraints)
         self._bounds()
         self._warm_start(warm_start)
-        self._objective()
+        self._objective(scales)
 
     def _dynamics_blocks(self, Q, V, A, H, local):
         q = [Q[:, sl] for sl in local]
@@ -199,7 +207,8 @@ class Transcription:
                                       "rad/s²", "interval"))
         dynamic_nodes = self.dynamic_nodes()
         tau_max = np.asarray(self.model.effortLimit, float)
-        self.blocks.append(_Block("torque", self.tau[:, dynamic_nodes], -tau_max, tau_max, "N·m", "node"))
+        self.blocks.append(_Block("torque", self.tau[:, dynamic_nodes], -tau_max, tau_max, "N·m", "node",
+                                  np.asarray(dynamic_nodes)))
 
     def _path_blocks(self, function, names, lower: float):
         """Path constraints g(q) >= lower at every node (the caller's lower bound carries a guard
@@ -213,7 +222,7 @@ class Transcription:
         nodes = {k * (self.m - 1) + i for k in range(self.N) for i in range(self.m) if self.scheme.dynamic[i]}
         return sorted(nodes)
 
-    def _limit_blocks(self, Q, V, A, H, local):
+    def _limit_blocks(self, Q, V, A, H):
         # Limits hold between the nodes too: each interpolant is a polynomial, and a polynomial on
         # [0, 1] stays within the convex hull of its Bernstein (Bezier) coefficients, so bounding
         # those (linear in q, v, a and tau) bounds the whole curve. It also removes the ringing of
@@ -221,7 +230,7 @@ class Transcription:
         model = self.model
         v_max = np.asarray(model.velocityLimit, float)
         tau_max = np.asarray(model.effortLimit, float)
-        polys = interval_polynomials(self.scheme, Q, V, A, self.tau, H)
+        polys = self.polys
         limits = {"position": ("q", model.lowerPositionLimit, model.upperPositionLimit, "rad"),
                   "velocity": ("v", -v_max, v_max, "rad/s"), "torque": ("tau", -tau_max, tau_max, "N·m")}
         for kind, (key, lower, upper, unit) in limits.items():
@@ -266,21 +275,21 @@ class Transcription:
         x = ca.vec(self.w)
         return ca.vertcat(x, self.T) if self.free_time else x
 
-    def _objective(self):
-        # each cost term is divided by its value on the warm start (the baseline), so the weights
-        # compare terms in proportion to the textbook motion whatever the units and limits
+    def _objective(self, scales: dict | None):
+        # each cost term is divided by its value on the baseline (the first warm start), so the
+        # weights compare terms in proportion to the textbook motion whatever the units and
+        # limits; later solves of the same problem (mesh refinement) reuse those scales
         terms = self.cost_terms()
         weights = self.problem.objective.model_dump()
         if self.free_time:  # minimum time: T, plus the other terms scaled down as a regulariser
             weights = {name: value * weights["free_time_regulariser"] for name, value in weights.items()}
             weights["time"] = 1.0
-        x0 = self.initial_guess()
-        at_guess = ca.Function("terms", [self.variables()], list(terms.values()))(x0)
-        objective = 0
-        for (name, term), value in zip(terms.items(), at_guess):
-            if name in weights and weights[name]:
-                objective += weights[name] * term / max(float(value), 1e-12)
-        self.objective = objective
+        if scales is None:
+            at_guess = ca.Function("terms", [self.variables()], list(terms.values()))(self.initial_guess())
+            scales = {name: max(float(value), 1e-12) for name, value in zip(terms, at_guess)}
+        self.scales = scales
+        self.objective = sum(weights[name] * term / scales[name] for name, term in terms.items()
+                             if weights.get(name))
 
     def initial_guess(self):
         x0 = ca.vec(self.x0)
@@ -295,7 +304,7 @@ class Transcription:
             squares = ca.sum1(values**2)
             return sum(weights[i] * ca.sum2(h_row * squares[:, sl]) for i, sl in enumerate(self.local) if weights[i])
 
-        a_coefs = interval_polynomials(self.scheme, self.Q, self.V, self.A, self.tau, self.H)["a"]
+        a_coefs = self.polys["a"]
         # jerk = (da/ds) / h; ∫ jerk² dt = Σ_k ∫_0^1 (da/ds)² ds / h_k, exact by Gauss–Legendre
         degree = len(a_coefs) - 1
         jerk = 0
@@ -323,12 +332,15 @@ class Transcription:
             excess = np.maximum(values - block.upper[:, None], block.lower[:, None] - values)
             for r in range(rows):
                 bad = np.flatnonzero(excess[r] > tol)
+                if block.column_numbers is not None:
+                    bad = block.column_numbers[bad]
                 if bad.size:
                     label = self._component_name(block, r) if block.name in ("final pose", "clearance") \
                         else f"joint {r + 1}"
                     span = f"{bad[0] + 1}" if bad.size == 1 else f"{bad[0] + 1}–{bad[-1] + 1}"
                     where = f", {block.columns}s {span}," if cols > 1 else ""
-                    messages.append(f"{block.name} {label}{where} by up to {excess[r, bad].max():.3g} {block.unit}")
+                    worst = excess[r][excess[r] > tol].max()
+                    messages.append(f"{block.name} {label}{where} by up to {worst:.3g} {block.unit}")
         return messages
 
     def _component_name(self, block, row):
@@ -354,6 +366,7 @@ def transcribe_and_solve(
     on_iteration=None,
     fractions: np.ndarray | None = None,
     path_constraints=None,
+    scales: dict | None = None,
 ) -> CollocationResult:
     """Build the collocation NLP of ``problem`` (scheme and mesh from the file) and solve it with Ipopt."""
     t_build = time.perf_counter()
@@ -361,7 +374,7 @@ def transcribe_and_solve(
     scheme = make_scheme(settings.method, settings.degree)
     if fractions is None:
         fractions = np.full(settings.intervals, 1.0 / settings.intervals)
-    nlp = Transcription(problem, model, scheme, fractions, warm_start, path_constraints)
+    nlp = Transcription(problem, model, scheme, fractions, warm_start, path_constraints, scales)
     g, lbg, ubg = nlp.constraints()
     x = nlp.variables()
     lbx, ubx = ca.vec(nlp.lbx), ca.vec(nlp.ubx)
@@ -393,5 +406,6 @@ def transcribe_and_solve(
         objective=float(sol["f"]),
         duration_s=trajectory.duration,
         constraint_violations=violations,
+        scales=nlp.scales,
         stats=stats,
     )

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .baseline import goal_configurations
-from .ik import IKSolution, JointLimitError, UnreachableGoalError
+from .ik import IKSolution
 from .problem import Problem
 
 
@@ -48,7 +48,7 @@ def precheck(problem: Problem, model: pin.Model) -> tuple[IKSolution, list[IKSol
     """Return the goal configuration (and every IK branch) or raise :class:`ImpossibleProblem`."""
     try:
         chosen, solutions = goal_configurations(problem, model)
-    except (UnreachableGoalError, JointLimitError) as exc:
+    except ValueError as exc:  # UnreachableGoalError, JointLimitError, a named branch out of limits, ...
         raise ImpossibleProblem([str(exc)]) from None
     reasons = holding_shortfall(model, problem.q_start, "at the start")
     holdable = [s for s in solutions if not holding_shortfall(model, s.q, "at the goal")]

@@ -1,8 +1,8 @@
 """Effort against duration: how much cheaper the placement gets when it may take longer.
 
-First the minimum time T* (the problem with ``duration_s: free``), then the fixed-duration
-minimum-effort problem at durations from T* to ``factor`` × T*, each solved (and verified)
-as ``hatopt solve`` would. Writes ``pareto.json``, ``pareto.csv`` and ``pareto.png``.
+First the minimum time T* (the problem with ``duration_s: free``), then the problem's own
+fixed-duration objective (effort, plus its regularisers) at durations from T* to
+``factor`` × T*, each solved and verified as ``hatopt solve`` would. Writes ``pareto.json``, ``pareto.csv`` and ``pareto.png``.
 """
 
 from __future__ import annotations

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .baseline import BaselinePlan, plan_baseline, quintic_min_duration
 from .collocation import CollocationResult, describe_status, transcribe_and_solve
 from .diagnose import ImpossibleProblem, precheck
@@ -62,6 +64,8 @@ def check_clearance(problem: Problem, model, trajectory, verdict) -> None:
     if problem.scene is None:
         return
     found = min_clearance_along(model, problem.scene, problem.hat, trajectory, rate_hz=CLEARANCE_RATE_HZ)
+    if not np.isfinite(found["min_clearance_m"]):  # a scene without obstacles: nothing to clear
+        return
     verdict.min_clearance_m = found["min_clearance_m"]
     margin = problem.scene.margin_m
     if found["min_clearance_m"] < margin - CLEARANCE_TOL_M:

@@ -3,7 +3,7 @@
 The estimate is the per-interval re-integration gap (``verify.interval_defects``): from the
 plan's state at a knot, integrate the interval with ``pin.aba`` under the plan's torques and
 compare with the next knot, in rad and rad/s — the quantity the feasibility gate checks, so a
-refined plan passes the gate by construction. (The dynamics residual between the nodes, in
+refined plan passes the gate whenever ``refine.tolerance`` ≤ ``verify.defect_tol``. (The dynamics residual between the nodes, in
 N·m, is cheaper but a poor proxy on light distal links: a wrist of 0.01 kg·m² turns a 1e-3 N·m
 residual into a 0.1 rad/s² error.)
 
@@ -39,9 +39,10 @@ def solve_refined(problem, model, warm_start: Trajectory, tolerance: float, max_
     n = problem.transcription.intervals
     fractions = np.full(n, 1.0 / n)
     history = []
-    guess = warm_start
+    guess, scales = warm_start, None
     for round_ in range(max_rounds + 1):
-        result = transcribe_and_solve(problem, model, guess, on_iteration, fractions, path_constraints)
+        result = transcribe_and_solve(problem, model, guess, on_iteration, fractions, path_constraints, scales)
+        scales = result.scales  # every round minimises the same objective, scaled by the baseline
         estimate = np.maximum(*interval_defects(model, result.trajectory, problem.verify.rk4_step_s))
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
                         "solver_status": result.status, "iterations": result.iterations})

@@ -19,7 +19,6 @@ from .files import write_text
 from .trajectory import Trajectory
 
 CSV_SAMPLES_PER_INTERVAL = 10
-TIMING_KEYS = ("solve_time_s", "build_time_s")
 
 
 def planner_entry(verdict, solver: dict) -> dict:

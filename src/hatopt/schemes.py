@@ -64,11 +64,6 @@ class Scheme:
     state_slope: np.ndarray  # B: (m, deg+1) monomials of q(s) from h V (and of v(s) from h A)
     control: np.ndarray  # C: (m, deg_u+1) monomials of a(s) and tau(s) from A and tau
 
-    @property
-    def order(self) -> int:
-        """Order of accuracy of the scheme's quadrature of the dynamics (local error O(h^order+1))."""
-        raise NotImplementedError
-
     def defects(self, q, v, a, h) -> list:
         """Collocation conditions for one interval (lists of local values; h the interval length)."""
         raise NotImplementedError
@@ -83,8 +78,6 @@ class HermiteSimpson(Scheme):
         points = np.array([0.0, 0.5, 1.0])
         super().__init__("hermite-simpson", points, np.ones(3, bool), np.array([1, 4, 1]) / 6,
                          hermite_value, hermite_slope, lagrange_basis(points))
-
-    order = 4
 
     def defects(self, q, v, a, h):
         return [
@@ -104,8 +97,6 @@ class Trapezoidal(Scheme):
         slope = np.array([[0, 1, -0.5], [0, 0, 0.5]], float)
         super().__init__("trapezoidal", points, np.ones(2, bool), np.array([0.5, 0.5]), value, slope,
                          lagrange_basis(points))
-
-    order = 2
 
     def defects(self, q, v, a, h):
         return [q[1] - q[0] - h / 2 * (v[0] + v[1]), v[1] - v[0] - h / 2 * (a[0] + a[1])]
@@ -129,10 +120,6 @@ class Radau(Scheme):
         # derivative of the state polynomial at the collocation points, from the local values
         self._derivative = np.array([[P.polyval(s, P.polyder(row)) for row in state] for s in collocation])
         self.degree = degree
-
-    @property
-    def order(self) -> int:
-        return 2 * self.degree - 1
 
     def defects(self, q, v, a, h):
         rows = []

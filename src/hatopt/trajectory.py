@@ -38,8 +38,8 @@ class Trajectory:
     def sample_interval(self, k: int, t) -> dict[str, np.ndarray]:
         """Like :meth:`sample`, with every time taken in interval ``k`` (its own ends included).
 
-        At a knot a plan's torque may jump (Radau, trapezoidal controls are piecewise
-        polynomials); integrating interval k needs its own side of the jump.
+        At a knot a plan's torque may jump (Radau's controls are polynomials per interval);
+        integrating interval k needs its own side of the jump.
         """
         return self.sample(t)
 

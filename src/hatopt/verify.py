@@ -172,25 +172,24 @@ def _integral(times: np.ndarray, values: np.ndarray) -> float:
 def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdict:
     """Judge ``trajectory`` against ``problem`` on ``model`` (see the module docstring)."""
     settings = problem.verify
-    times = trajectory.dense_times(max(settings.samples_per_interval, 10) * 4)
+    # one dense grid for the limits, the peaks and the effort, so a reported peak and the
+    # violations never disagree
+    times = trajectory.dense_times(settings.samples_per_interval)
     samples = trajectory.sample(times)
     tau_max = np.asarray(model.effortLimit, float)
     v_max = np.asarray(model.velocityLimit, float)
-
-    limit_times = trajectory.dense_times(max(settings.samples_per_interval, 10))
-    limit_samples = trajectory.sample(limit_times)
     tol = settings.limit_rel_tol
     violations = (
-        limit_violations("position", "rad", limit_times, limit_samples["q"], model.lowerPositionLimit,
+        limit_violations("position", "rad", times, samples["q"], model.lowerPositionLimit,
                          model.upperPositionLimit, tol)
-        + limit_violations("velocity", "rad/s", limit_times, limit_samples["v"], -v_max, v_max, tol)
-        + limit_violations("torque", "N·m", limit_times, limit_samples["tau"], -tau_max, tau_max, tol)
+        + limit_violations("velocity", "rad/s", times, samples["v"], -v_max, v_max, tol)
+        + limit_violations("torque", "N·m", times, samples["tau"], -tau_max, tau_max, tol)
     )
 
     start = trajectory.sample([0.0])
     end = trajectory.sample([trajectory.duration])
     start_error = float(np.max(np.abs(start["q"][0] - problem.q_start)))
-    if start_error > settings.position_tol_m:
+    if start_error > settings.orientation_tol_rad:  # a joint angle: the angular tolerance
         violations.append(f"start: q(0) differs from start.q_deg by {start_error:.3g} rad")
     for name, value in (("start velocity", start["v"][0]), ("final velocity", end["v"][0])):
         worst = float(np.max(np.abs(value)))
