@@ -89,8 +89,8 @@ def markdown(report: dict) -> str:
         "",
         "| planner | feasible | effort ∫Στ² dt (N²·m²·s) | peak torque (N·m) | torque limit (N·m) | duration (s) "
         "| solve time (s) | iterations | final pose error (m / rad) | max interval defect (rad, rad/s) "
-        "| open-loop drift (m) | solver status |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| open-loop drift (m) | min clearance (mm) | solver status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, p in report["planners"].items():
         lines.append(
@@ -98,7 +98,9 @@ def markdown(report: dict) -> str:
             f"| {_fmt_list(p['torque_limit'])} | {p['duration_s']:g} | {_fmt(p.get('solve_time_s'), '.3f')} "
             f"| {_fmt(p.get('iterations'), 'd')} | {p['final_position_error_m']:.1e} / {p['final_orientation_error_rad']:.1e} "
             f"| {p['max_interval_defect_q_rad']:.1e}, {p['max_interval_defect_v_rad_s']:.1e} "
-            f"| {p['resim_final_position_error_m']:.2g} | {p.get('solver_status', '—')} |"
+            f"| {p['resim_final_position_error_m']:.2g} "
+            f"| {_fmt(None if p['min_clearance_m'] is None else 1000 * p['min_clearance_m'], '.1f')} "
+            f"| {p.get('solver_status', '—')} |"
         )
     lines.append("")
     if report.get("impossible"):
