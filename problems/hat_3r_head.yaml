@@ -69,3 +69,5 @@ objective:
 
 solver:
   max_iter: 500
+  ipopt:
+    mu_init: 1.0e-3                      # start the barrier small: 159 instead of 235 iterations here

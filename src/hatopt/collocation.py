@@ -46,6 +46,11 @@ from .symbolic import SymbolicModel
 from .schemes import Scheme, bernstein_from_monomial, interval_polynomials, local_slices, make_scheme
 from .trajectory import PolynomialTrajectory, Trajectory
 
+# Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
+# Measured alternatives (iterations on hat_3r / weak_shoulder /
+# min_time / head, and hat_3r at N = 400): default 26 / 23 / 31 / 235, 27; mu_init 1e-3
+# 23 / 27 / 26 / 159, 33 (N = 400 solve 1.17 -> 1.45 s); mu_strategy adaptive 17 / 24 / 33 / 285.
+# No option wins everywhere, so the default stays and hat_3r_head sets mu_init in its file.
 DEFAULT_IPOPT_OPTIONS = {
     "tol": 1e-8,
     "constr_viol_tol": 1e-9,
