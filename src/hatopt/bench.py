@@ -12,6 +12,8 @@ Cases (each timed over ``repeats`` runs; the median and the spread are reported)
   solver" (the interior-point iteration itself, MUMPS factorisations included).
 * **arm_2r** at N = 50, a 2-link arm built in code; skipped with a note when the pipeline
   cannot plan a 2-joint arm (see :func:`_arm_2r_case`).
+* **hat_3r_min_time** (full mode): minimum-time placement, ``duration_s: free``, on its file's
+  mesh, warm-started from the shortest feasible time-scaled quintic.
 * **cli**: ``python -m hatopt solve problems/hat_3r.yaml --out TMP`` as a subprocess, cold
   start, with plots (and once more with ``--no-plots`` to show what the plots cost).
 * **verify** of the N = 50 plan (Python RK4 over ``pin.aba``).
@@ -160,11 +162,14 @@ def solve_once(problem) -> dict:
     """One solve as ``pipeline.solve_problem`` does it (no verify, no plots), with its timings."""
     from .baseline import plan_baseline
     from .collocation import transcribe_and_solve
+    from .diagnose import precheck
+    from .pipeline import baseline_duration
 
     gc.collect()
     t0 = time.perf_counter()
     model = problem.build_model()
-    baseline = plan_baseline(problem, model)
+    goal = precheck(problem, model)
+    baseline = plan_baseline(problem, model, goal, baseline_duration(problem, model, goal)[0])
     prep = time.perf_counter() - t0
     result = transcribe_and_solve(problem, model, baseline.trajectory)
     split = _split(result.stats)
@@ -383,11 +388,14 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
             plan_n50 = (problem, runs[0]["_model"], runs[0]["_result"].trajectory)
 
     arm = _arm_2r_case(repeats, progress)
+    # minimum time (duration free) on its own file's mesh; full mode only
+    extra_cases = [] if short else [solve_case("hat_3r_min_time", load_problem(hat_file.with_name(
+        "hat_3r_min_time.yaml")), repeats, progress)[0]]
     verify_case = _verify_case(*plan_n50, repeats, progress) if plan_n50 else None
     cli_cases = [_cli_case(hat_file, cli_runs, plots, progress) for plots in (True, False)]
 
     exponents = _exponents(hat_cases)
-    cases = hat_cases + [arm] + ([verify_case] if verify_case else []) + cli_cases
+    cases = hat_cases + [arm] + extra_cases + ([verify_case] if verify_case else []) + cli_cases
     results = {
         "schema": 1,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
