@@ -21,7 +21,7 @@ from rich.text import Text
 from .ik import JointLimitError, UnreachableGoalError
 from .problem import ProblemError, load_problem
 from .pareto import DEFAULT_FACTOR, DEFAULT_POINTS
-from .report import duration_text
+from .report import duration_text, peak_torque_ratio
 
 DEFAULT_OUT = Path("results")
 EXIT_FEASIBLE, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
@@ -49,7 +49,7 @@ def _summary(report: dict) -> Table:
     for column in ("planner", "feasible", "effort N²m²s", "|τ|/limit", "solve s", "iter", "violations"):
         table.add_column(column, justify="right" if column not in ("planner", "feasible") else "left", no_wrap=True)
     for name, p in report["planners"].items():
-        ratio = max(t / lim for t, lim in zip(p["peak_torque"], p["torque_limit"]))
+        ratio = peak_torque_ratio(p)
         table.add_row(
             name, Text("yes", "green") if p["feasible"] else Text("no", "red"), f"{p['effort']:.4g}", f"{ratio:.2f}",
             "—" if p.get("solve_time_s") is None else f"{p['solve_time_s']:.3f}",

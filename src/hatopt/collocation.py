@@ -263,9 +263,13 @@ class Transcription:
             lbx[2 * n :, 0] = ubx[2 * n :, 0] = 0.0  # no acceleration lives at t = 0 in this scheme
         self.lbx, self.ubx = lbx, ubx
 
+    def knot_times(self, duration: float) -> np.ndarray:
+        """Times of the mesh's knots for a given duration."""
+        return np.concatenate([[0.0], np.cumsum(self.fractions)]) * duration
+
     def node_times(self, duration: float) -> np.ndarray:
         """Times of every node for a given duration."""
-        knots = np.concatenate([[0.0], np.cumsum(self.fractions)]) * duration
+        knots = self.knot_times(duration)
         h = np.diff(knots)
         inner = (knots[:-1, None] + h[:, None] * self.scheme.points[None, :-1]).ravel()
         return np.concatenate([inner, knots[-1:]])
@@ -360,7 +364,7 @@ class Transcription:
         w = np.asarray(x[: 3 * n * self.nodes]).reshape((3 * n, self.nodes), order="F")
         Q, V, A = w[:n], w[n : 2 * n], w[2 * n :]
         tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))
-        knots = np.concatenate([[0.0], np.cumsum(self.fractions)]) * duration
+        knots = self.knot_times(duration)
         return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
 
 

@@ -117,9 +117,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 from pydantic import Field, field_validator
-from pydantic import Strict as StrictValue
 
-from .schema import Strict
+from .schema import NonNegative, Number, Positive, Strict
 
 if TYPE_CHECKING:  # the hat's dimensions come from the problem file; only its type is needed here
     from .problem import Hat
@@ -129,10 +128,7 @@ SMOOTHING_M = 1e-4  # eps of the smooth lower bounds (see the module docstring)
 COVER_MARGIN_FLOOR_M = 0.01  # interior samples are spaced as if the margin were at least this
 COVER_GRID_M = 5e-4  # grid of the numerical cover check
 
-_Number = Annotated[float, StrictValue(), Field(allow_inf_nan=False)]
-_Positive = Annotated[float, StrictValue(), Field(gt=0, allow_inf_nan=False)]
-_NonNegative = Annotated[float, StrictValue(), Field(ge=0, allow_inf_nan=False)]
-_Point = tuple[_Number, _Number]
+_Point = tuple[Number, Number]
 _NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
@@ -144,7 +140,7 @@ class Circle(Strict):
 
     type: Literal["circle"] = "circle"
     center_m: _Point
-    radius_m: _Positive
+    radius_m: Positive
 
 
 class Box(Strict):
@@ -152,8 +148,8 @@ class Box(Strict):
 
     type: Literal["box"] = "box"
     center_m: _Point
-    size_m: tuple[_Positive, _Positive]
-    angle_deg: _Number = 0.0
+    size_m: tuple[Positive, Positive]
+    angle_deg: Number = 0.0
 
 
 class Capsule(Strict):
@@ -162,7 +158,7 @@ class Capsule(Strict):
     type: Literal["capsule"] = "capsule"
     a_m: _Point
     b_m: _Point
-    radius_m: _Positive
+    radius_m: Positive
 
 
 Shape = Annotated[Circle | Box | Capsule, Field(discriminator="type")]
@@ -172,9 +168,9 @@ class Scene(Strict):
     """Fixed obstacles and the clearance the robot and hat must keep from them."""
 
     obstacles: dict[str, Shape] = Field(default_factory=dict)  # e.g. {"head": circle, "torso": box}
-    margin_m: _NonNegative = 0.02  # required clearance between any moving body and any obstacle
-    link_radius_m: _Positive = 0.025  # links are capsules of this radius
-    brim_thickness_m: _Positive = 0.01
+    margin_m: NonNegative = 0.02  # required clearance between any moving body and any obstacle
+    link_radius_m: Positive = 0.025  # links are capsules of this radius
+    brim_thickness_m: Positive = 0.01
 
     @field_validator("obstacles")
     @classmethod

@@ -1,6 +1,6 @@
 """Accuracy you can dial in: a per-interval error estimate and mesh refinement.
 
-The estimate is the per-interval re-integration gap (``verify.interval_defects``): from the
+The estimate is the per-interval re-integration gap (``verify.worst_interval_gaps``): from the
 plan's state at a knot, integrate the interval with ``pin.aba`` under the plan's torques and
 compare with the next knot, in rad and rad/s — the quantity the feasibility gate checks, so a
 refined plan passes the gate whenever ``refine.tolerance`` ≤ ``verify.defect_tol``. (The dynamics residual between the nodes, in
@@ -20,7 +20,7 @@ import numpy as np
 
 from .collocation import CollocationResult, transcribe_and_solve
 from .trajectory import Trajectory
-from .verify import interval_defects
+from .verify import worst_interval_gaps
 
 @dataclass
 class Refinement:
@@ -43,7 +43,7 @@ def solve_refined(problem, model, warm_start: Trajectory, tolerance: float, max_
     for round_ in range(max_rounds + 1):
         result = transcribe_and_solve(problem, model, guess, on_iteration, fractions, path_constraints, scales)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
-        estimate = np.maximum(*interval_defects(model, result.trajectory, problem.verify.rk4_step_s))
+        estimate = worst_interval_gaps(model, result.trajectory, problem.verify.rk4_step_s)
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
                         "solver_status": result.status, "iterations": result.iterations})
         too_large = estimate > tolerance

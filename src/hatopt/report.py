@@ -60,6 +60,11 @@ def trajectory_csv(trajectory: Trajectory) -> str:
     return buffer.getvalue()
 
 
+def peak_torque_ratio(entry: dict) -> float:
+    """A planner's largest peak torque as a fraction of its joint's limit (over the joints)."""
+    return max(t / lim for t, lim in zip(entry["peak_torque"], entry["torque_limit"]))
+
+
 def duration_text(report: dict) -> str:
     """The problem's duration in words: seconds, or free with the optimum found."""
     if report["duration_s"] == "free":
@@ -169,7 +174,7 @@ def comparison_markdown(reports: list[dict]) -> str:
             lines.append(f"| {report['problem']} | — | impossible | — | — | {duration_text(report)} | — | — "
                          f"| {len(report['reasons'])} |")
         for name, p in report["planners"].items():
-            ratio = max(t / lim for t, lim in zip(p["peak_torque"], p["torque_limit"]))
+            ratio = peak_torque_ratio(p)
             lines.append(
                 f"| {report['problem']} | {name} | {'yes' if p['feasible'] else '**no**'} | {p['effort']:.4g} "
                 f"| {ratio:.2f} | {p['duration_s']:g} | {_fmt(p.get('solve_time_s'), '.3f')} "

@@ -100,6 +100,11 @@ def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, 
     return np.array(gaps_q), np.array(gaps_v)
 
 
+def worst_interval_gaps(model: pin.Model, trajectory: Trajectory, rk4_step: float) -> np.ndarray:
+    """Per interval, the larger of the position and velocity re-integration gaps."""
+    return np.maximum(*interval_defects(model, trajectory, rk4_step))
+
+
 def open_loop(model: pin.Model, trajectory: Trajectory, rk4_step: float):
     """Final state of the whole motion simulated open loop from the plan's start state."""
     data = model.createData()
