@@ -35,12 +35,20 @@ if not out.is_terminal:
     out.width = 120  # pipes and CI logs: keep the summary table unwrapped
 
 
-def _load(path: str):
+def _load(path: str, backend: str | None = None, compile: bool | None = None):
+    """The problem in ``path``, with the command line's solver choices applied over the file's."""
     try:
-        return load_problem(path)
+        problem = load_problem(path)
     except ProblemError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
+    update = {}
+    if backend is not None and backend != problem.solver.backend:
+        # the file's options belong to its own backend; the other one starts from its defaults
+        update.update(backend=backend, ipopt={}, fatrop={})
+    if compile is not None:
+        update["compile"] = compile
+    return problem.model_copy(update={"solver": problem.solver.model_copy(update=update)}) if update else problem
 
 
 def _summary(report: dict) -> Table:
@@ -58,16 +66,23 @@ def _summary(report: dict) -> Table:
     return table
 
 
-def _solve_one(path: str, out_dir: Path, plots: bool) -> tuple[int, dict | None]:
-    """Solve one problem file with a live Ipopt iteration count; return (exit code, report)."""
+def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None) -> tuple[int, dict | None]:
+    """Solve one problem file with a live iteration count; return (exit code, report)."""
     from .pipeline import solve_problem
+    from .solvers import SolverOptionError
 
-    problem = _load(path)
-    with err.status(f"{problem.name}: building the NLP…") as status:
+    problem = _load(path, backend, compile)
+    solver_name = problem.solver.backend.capitalize()
+    building = "building the NLP" + (" (and compiling it, once per problem: about a minute)" if problem.solver.compile else "")
+    with err.status(f"{problem.name}: {building}…") as status:
         def on_iteration(k: int) -> None:
-            status.update(f"{problem.name}: Ipopt iteration {k}")
+            status.update(f"{problem.name}: {solver_name} iteration {k}")
 
-        outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
+        try:
+            outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
+        except SolverOptionError as exc:
+            err.print(f"[bold red]error:[/] {escape(f'{path}: {exc}')}", markup=True, soft_wrap=True)
+            return EXIT_BAD_INPUT, None
     if outcome.report.get("impossible"):
         for reason in outcome.report["reasons"]:
             err.print(f"[bold red]impossible:[/] {escape(f'{path}: {reason}')}", markup=True, soft_wrap=True)
@@ -79,6 +94,9 @@ def _solve_one(path: str, out_dir: Path, plots: bool) -> tuple[int, dict | None]
             err.print(f"  {planner}: {violation}", soft_wrap=True)
         if len(violations) > MAX_VIOLATIONS_SHOWN:
             err.print(f"  {planner}: … and {len(violations) - MAX_VIOLATIONS_SHOWN} more in report.md")
+    compiled = outcome.report["planners"]["collocation"].get("compiled_code")
+    if compiled and compiled.get("note"):
+        err.print(f"note: {compiled['note']}", soft_wrap=True)
     out.print(_summary(outcome.report))
     out.print(f"wrote {len(outcome.files)} files to {outcome.folder}/")
     return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
@@ -109,10 +127,14 @@ def main():
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False),
               help="Write results into OUT/NAME/.")
 @click.option("--plots/--no-plots", default=True, show_default=True, help="Write the PNG plots and GIF.")
-def solve(files, out_dir, plots):
+@click.option("--backend", type=click.Choice(["ipopt", "fatrop"]), default=None,
+              help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
+@click.option("--compile/--no-compile", "compile_", default=None,
+              help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
+def solve(files, out_dir, plots, backend, compile_):
     """Solve problem FILES with both planners, verify, and write reports and plots."""
     with _interruptible():
-        codes = [_solve_one(f, Path(out_dir), plots)[0] for f in files]
+        codes = [_solve_one(f, Path(out_dir), plots, backend, compile_)[0] for f in files]
     sys.exit(max(codes))
 
 
@@ -120,7 +142,11 @@ def solve(files, out_dir, plots):
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
 @click.option("--plots/--no-plots", default=False, show_default=True)
-def compare(files, out_dir, plots):
+@click.option("--backend", type=click.Choice(["ipopt", "fatrop"]), default=None,
+              help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
+@click.option("--compile/--no-compile", "compile_", default=None,
+              help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
+def compare(files, out_dir, plots, backend, compile_):
     """Solve every problem in FILES and write OUT/comparison.md across problems and planners."""
     from .files import write_text
     from .report import comparison_markdown
@@ -128,7 +154,7 @@ def compare(files, out_dir, plots):
     reports, codes = [], []
     with _interruptible():
         for f in files:
-            code, report = _solve_one(f, Path(out_dir), plots)
+            code, report = _solve_one(f, Path(out_dir), plots, backend, compile_)
             codes.append(code)
             if report is not None:
                 reports.append(report)

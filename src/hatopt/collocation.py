@@ -42,42 +42,10 @@ import pinocchio as pin
 from .baseline import controls_orientation
 from .problem import Problem
 from .robots import is_planar_z
+from .solvers import solve_nlp
 from .symbolic import SymbolicModel
-from .schemes import Scheme, bernstein_from_monomial, interval_polynomials, local_slices, make_scheme
+from .schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
 from .trajectory import PolynomialTrajectory, Trajectory
-
-# Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
-# Measured alternatives (iterations on hat_3r / weak_shoulder /
-# min_time / head, and hat_3r at N = 400): default 26 / 23 / 31 / 235, 27; mu_init 1e-3
-# 23 / 27 / 26 / 159, 33 (N = 400 solve 1.17 -> 1.45 s); mu_strategy adaptive 17 / 24 / 33 / 285.
-# No option wins everywhere, so the default stays and hat_3r_head sets mu_init in its file.
-DEFAULT_IPOPT_OPTIONS = {
-    "tol": 1e-8,
-    "constr_viol_tol": 1e-9,
-    "print_level": 0,
-    "sb": "yes",
-}
-
-
-
-STATUS_WORDS = {  # Ipopt's return status, said in words for reports
-    "Solve_Succeeded": "converged to an optimum",
-    "Solved_To_Acceptable_Level": "converged to the acceptable (looser) tolerance only",
-    "Infeasible_Problem_Detected": "locally infeasible: Ipopt found no motion that meets every constraint",
-    "Maximum_Iterations_Exceeded": "stopped at the iteration cap (solver.max_iter)",
-    "Maximum_CpuTime_Exceeded": "stopped at the time cap",
-    "Restoration_Failed": "the restoration phase failed to find a feasible point",
-    "Search_Direction_Becomes_Too_Small": "stalled: the search direction became too small",
-    "Error_In_Step_Computation": "failed: error in the step computation",
-    "User_Requested_Stop": "interrupted by the user",
-    "Invalid_Number_Detected": "failed: NaN or infinity in a function evaluation",
-}
-
-
-def describe_status(status: str) -> str:
-    """Ipopt's status code followed by what it means."""
-    return f"{status} ({STATUS_WORDS[status]})" if status in STATUS_WORDS else status
-
 
 @dataclass
 class CollocationResult:
@@ -94,37 +62,7 @@ class CollocationResult:
     constraint_violations: list[str] = field(default_factory=list)
     scales: dict = field(default_factory=dict)  # the cost terms' normalisers (see Transcription._objective)
     stats: dict = field(default_factory=dict, repr=False)
-
-
-class _IterationCounter(ca.Callback):
-    """Ipopt iteration callback that forwards the iteration number to ``on_iteration``."""
-
-    def __init__(self, nx: int, ng: int, on_iteration):
-        ca.Callback.__init__(self)
-        self._nx, self._ng, self._on_iteration, self._count = nx, ng, on_iteration, 0
-        self.construct("iteration_counter", {})
-
-    def get_n_in(self):
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        name = ca.nlpsol_out(i)
-        sizes = {"f": 1, "x": self._nx, "lam_x": self._nx, "g": self._ng, "lam_g": self._ng, "p": 0, "lam_p": 0}
-        return ca.Sparsity.dense(sizes[name], 1)
-
-    def eval(self, arg):
-        self._count += 1
-        self._on_iteration(self._count)
-        return [0]
+    compiled: dict | None = None  # the compiled-code record when solver.compile is set
 
 
 def pose_error(model: pin.Model, sym: SymbolicModel, frame: str, q, position, angle):
@@ -156,60 +94,149 @@ class _Block:
         return self.expr.numel()
 
 
+@dataclass
+class StageForm:
+    """The stagewise NLP's constraints in Fatrop's order (see :meth:`Transcription.stage_form`)."""
+
+    g: object
+    lbg: np.ndarray
+    ubg: np.ndarray
+    structure: dict  # N, nx, nu, ng
+    order: np.ndarray  # row i of g is row order[i] of the blocks' constraints
+
+    def block_values(self, g_value: np.ndarray) -> np.ndarray:
+        """Constraint values in the transcription's block order, from values in stage order."""
+        values = np.empty_like(g_value)
+        values[self.order] = g_value
+        return values
+
+
 class Transcription:
     """The NLP of one problem on one mesh with one scheme: variables, constraints, objective.
 
-    Decision variables are q, v, a at every node (knots and the scheme's interior points), in
-    stage order, plus the duration T when it is free. Interval lengths are T · fractions.
+    Two layouts of the same NLP (same feasible set, same objective):
+
+    * ``stagewise=False`` (the plain form, for Ipopt): q, v, a at every node, knots shared by
+      neighbouring intervals, node by node, then the duration T when it is free;
+    * ``stagewise=True`` (for Fatrop, which needs an optimal-control structure): stage k holds
+      the state x_k = (q, v, a[, T]) at knot k and the controls u_k = (q, v, a) at interval k's
+      other local points, its right knot included; the gap-closing constraint
+      x_k+1 - (right knot of u_k[, T_k]) = 0 links the stages, and every other constraint and
+      cost term of interval k depends on (x_k, u_k) only. Variables and constraints are then
+      ordered stage by stage (see :meth:`stage_structure`).
+
+    Interval lengths are T · fractions.
     """
 
     def __init__(self, problem: Problem, model: pin.Model, scheme: Scheme, fractions: np.ndarray,
-                 warm_start: Trajectory, path_constraints=None, scales: dict | None = None):
+                 warm_start: Trajectory, path_constraints=None, scales: dict | None = None,
+                 stagewise: bool = False):
         self.problem, self.model, self.scheme = problem, model, scheme
         self.fractions = np.asarray(fractions, float) / np.sum(fractions)
         n, N, m = model.nv, len(self.fractions), len(scheme.points)
         self.n, self.N, self.m = n, N, m
         self.nodes = N * (m - 1) + 1
+        self.stagewise = stagewise
         self.sym = SymbolicModel(model)
         self.free_time = problem.duration_free
-        self.w = ca.SX.sym("w", 3 * n, self.nodes)
-        self.T = ca.SX.sym("T") if self.free_time else problem.duration_s
-        Q, V, A = self.w[:n, :], self.w[n : 2 * n, :], self.w[2 * n :, :]
-        self.Q, self.V, self.A = Q, V, A
-        self.tau = self.sym.rnea().map(self.nodes)(Q, V, A)
-        H = ca.repmat(ca.DM(self.fractions).T, n, 1) * self.T  # interval lengths, one column each
-        self.H = H
-        local = local_slices(m, N)
-        self.local = local
-        self.polys = interval_polynomials(scheme, Q, V, A, self.tau, H)  # the plan between the nodes
+        self.local = local_slices(m, N)
+        self._declare_variables()
+        self.H = ca.repmat(ca.DM(self.fractions).T, n, 1) * ca.repmat(self.T_row, n, 1)  # one column each
+        self._local_values()
+        self.Q, self.V, self.A = self.W[:n, :], self.W[n : 2 * n, :], self.W[2 * n : 3 * n, :]
+        rnea = self.sym.rnea()
+        self.tau = rnea.map(self.nodes)(self.Q, self.V, self.A)  # at every node
+        self.local_tau = [self.tau[:, sl] for sl in self.local]
+        if stagewise:  # interval k's right end is its own copy of knot k+1, so that it stays in stage k
+            self.local_tau[-1] = rnea.map(N)(self.q[-1], self.v[-1], self.a[-1])
+        self.polys = local_polynomials(scheme, self.q, self.v, self.a, self.local_tau, self.H)  # between nodes
         self.blocks: list[_Block] = []
-        self._dynamics_blocks(Q, V, A, H, local)
-        self._limit_blocks(Q, V, A, H)
-        pose = pose_error(model, self.sym, problem.goal.frame, Q[:, -1], problem.goal.position_m,
+        if stagewise:
+            self._gap_closing_block()
+        self._dynamics_blocks()
+        self._limit_blocks()
+        pose = pose_error(model, self.sym, problem.goal.frame, self.Q[:, -1], problem.goal.position_m,
                           problem.goal_angle_rad)
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
-                                  "(m, or sin of the angle error)", "node"))
+                                  "(m, or sin of the angle error)", "node", np.array([self.nodes - 1])))
         if path_constraints is not None:
             self._path_blocks(*path_constraints)
         self._bounds()
         self._warm_start(warm_start)
         self._objective(scales)
 
-    def _dynamics_blocks(self, Q, V, A, H, local):
-        q = [Q[:, sl] for sl in local]
-        v = [V[:, sl] for sl in local]
-        a = [A[:, sl] for sl in local]
+    def _declare_variables(self):
+        """The decision variables, in the layout's order, and the duration T."""
+        n, N, m = self.n, self.N, self.m
+        if not self.stagewise:
+            self.W = ca.SX.sym("w", 3 * n, self.nodes)
+            self.T = ca.SX.sym("T") if self.free_time else ca.DM(self.problem.duration_s)
+            self.T_row = ca.repmat(self.T, 1, N)
+            self._vector = ca.vertcat(ca.vec(self.W), self.T) if self.free_time else ca.vec(self.W)
+            return
+        self.nx = 3 * n + (1 if self.free_time else 0)
+        self.nu = 3 * n * (m - 1)  # controls of stage k: (q, v, a) at its other local points
+        self.X = ca.SX.sym("x", self.nx, N + 1)
+        self.U = ca.SX.sym("u", self.nu, N)
+        self.T = self.X[-1, 0] if self.free_time else ca.DM(self.problem.duration_s)
+        self.T_row = self.X[-1, :N] if self.free_time else ca.repmat(self.T, 1, N)
+        self._vector = ca.vertcat(*[ca.vertcat(self.X[:, k], self.U[:, k]) for k in range(N)], self.X[:, N])
+
+    def _local_values(self):
+        """q, v, a at every local point of every interval (lists of (n x N) arrays) and W =
+        (q; v; a) at every node in time order, from the variables."""
+        n, N, m = self.n, self.N, self.m
+        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
+        if not self.stagewise:
+            local = [self.W[:, sl] for sl in self.local]
+            self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
+            return
+        local = [self.X[: 3 * n, :N]] + [self.U[3 * n * i : 3 * n * (i + 1), :] for i in range(m - 1)]
+        self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
+        columns = [local[i][:, k] for k in range(N) for i in range(m - 1)]
+        self.W = ca.horzcat(*columns, self.X[: 3 * n, N])
+
+    def arrange(self, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
+        """A numeric (3n x nodes) array (and a duration when it is free) as the variable vector.
+
+        In the stagewise layout each interval's right knot is also a control (a copy of the next
+        state); ``copies`` replaces the copies' values (bounds: ±inf, since a bound imposed twice
+        makes the constraints linearly dependent, and Fatrop then stalls; measured).
+        """
+        if not self.stagewise:
+            x = nodes.ravel("F")
+            return np.concatenate([x, [duration]]) if self.free_time else x
+        parts, m, extra = [], self.m, ([duration] if self.free_time else [])
+        for k in range(self.N):
+            start = k * (m - 1)
+            local = nodes[:, start + 1 : start + m].copy()
+            if copies is not None:
+                local[:, -1] = copies
+            parts += [nodes[:, start], extra, local.ravel("F")]
+        parts += [nodes[:, -1], extra]
+        return np.concatenate(parts)
+
+    def _gap_closing_block(self):
+        right = ca.vertcat(self.q[-1], self.v[-1], self.a[-1])
+        if self.free_time:
+            right = ca.vertcat(right, self.X[-1, :-1])
+        zero = np.zeros(self.nx)
+        self.blocks.append(_Block("stage continuity", self.X[:, 1:] - right, zero, zero, "rad, rad/s, rad/s² or s",
+                                  "interval"))
+
+    def _dynamics_blocks(self):
+        q, v, a, H = self.q, self.v, self.a, self.H
         for i, defect in enumerate(self.scheme.defects(q, v, a, H)):
             self.blocks.append(_Block(f"collocation {i + 1}", defect, np.zeros(self.n), np.zeros(self.n),
                                       "rad or rad/s", "interval"))
         if not self.scheme.dynamic[0] and self.N > 1:
             # Radau's accelerations (and torques) are polynomials per interval that may jump at the
-            # knots; keeping them continuous makes the jerk term mean the same for every scheme
-            a_coefs = [sum(self.scheme.control[i, p] * a[i] for i in range(1, self.m)) for p in
-                       range(self.scheme.control.shape[1])]
-            start, end = a_coefs[0][:, 1:], sum(a_coefs)[:, :-1]
-            self.blocks.append(_Block("acceleration continuity", start - end, np.zeros(self.n), np.zeros(self.n),
-                                      "rad/s²", "interval"))
+            # knots; keeping them continuous makes the jerk term mean the same for every scheme: the
+            # start of each interval's polynomial equals the knot's acceleration, the previous
+            # interval's end value (its last collocation point is the knot)
+            start = self.polys["a"][0]
+            self.blocks.append(_Block("acceleration continuity", start[:, 1:] - a[0][:, 1:], np.zeros(self.n),
+                                      np.zeros(self.n), "rad/s²", "interval", np.arange(1, self.N)))
         dynamic_nodes = self.dynamic_nodes()
         tau_max = np.asarray(self.model.effortLimit, float)
         self.blocks.append(_Block("torque", self.tau[:, dynamic_nodes], -tau_max, tau_max, "N·m", "node",
@@ -227,7 +254,7 @@ class Transcription:
         nodes = {k * (self.m - 1) + i for k in range(self.N) for i in range(self.m) if self.scheme.dynamic[i]}
         return sorted(nodes)
 
-    def _limit_blocks(self, Q, V, A, H):
+    def _limit_blocks(self):
         # Limits hold between the nodes too: each interpolant is a polynomial, and a polynomial on
         # [0, 1] stays within the convex hull of its Bernstein (Bezier) coefficients, so bounding
         # those (linear in q, v, a and tau) bounds the whole curve. It also removes the ringing of
@@ -261,7 +288,9 @@ class Transcription:
         lbx[n:, -1] = ubx[n:, -1] = 0.0  # end at rest: v = a = 0
         if not self.scheme.dynamic[0]:
             lbx[2 * n :, 0] = ubx[2 * n :, 0] = 0.0  # no acceleration lives at t = 0 in this scheme
-        self.lbx, self.ubx = lbx, ubx
+        low, high = problem.duration_bounds_s if self.free_time else (0.0, 0.0)
+        self.lbx, self.ubx = self.arrange(lbx, low, -np.inf), self.arrange(ubx, high, np.inf)
+        self.node_lbx, self.node_ubx = lbx, ubx
 
     def knot_times(self, duration: float) -> np.ndarray:
         """Times of the mesh's knots for a given duration."""
@@ -276,13 +305,12 @@ class Transcription:
 
     def _warm_start(self, warm_start: Trajectory):
         guess = warm_start.sample(self.node_times(warm_start.duration))
-        x0 = np.vstack([guess["q"].T, guess["v"].T, guess["a"].T])
-        self.x0 = np.clip(x0, self.lbx, self.ubx)
-        self.T0 = warm_start.duration
+        nodes = np.clip(np.vstack([guess["q"].T, guess["v"].T, guess["a"].T]), self.node_lbx, self.node_ubx)
+        self.x0 = self.arrange(nodes, warm_start.duration)
 
     def variables(self):
-        x = ca.vec(self.w)
-        return ca.vertcat(x, self.T) if self.free_time else x
+        """The decision variables as one vector, in the layout's order."""
+        return self._vector
 
     def _objective(self, scales: dict | None):
         # each cost term is divided by its value on the baseline (the first warm start), so the
@@ -300,9 +328,8 @@ class Transcription:
         self.objective = sum(weights[name] * term / scales[name] for name, term in terms.items()
                              if weights.get(name))
 
-    def initial_guess(self):
-        x0 = ca.vec(self.x0)
-        return ca.vertcat(x0, self.T0) if self.free_time else x0
+    def initial_guess(self) -> np.ndarray:
+        return self.x0
 
     def cost_terms(self) -> dict:
         """The named integrals by the scheme's quadrature: effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T."""
@@ -310,8 +337,7 @@ class Transcription:
         h_row = self.H[0, :]
 
         def quadrature(values):
-            squares = ca.sum1(values**2)
-            return sum(weights[i] * ca.sum2(h_row * squares[:, sl]) for i, sl in enumerate(self.local) if weights[i])
+            return sum(weights[i] * ca.sum2(h_row * ca.sum1(value**2)) for i, value in enumerate(values) if weights[i])
 
         a_coefs = self.polys["a"]
         # jerk = (da/ds) / h; ∫ jerk² dt = Σ_k ∫_0^1 (da/ds)² ds / h_k, exact by Gauss–Legendre
@@ -322,7 +348,8 @@ class Transcription:
             for s, wg in zip((nodes + 1) / 2, gauss_w / 2):
                 slope = sum(p * a_coefs[p] * s ** (p - 1) for p in range(1, degree + 1))
                 jerk += wg * ca.sum2(ca.sum1(slope**2) / h_row)
-        return {"effort": quadrature(self.tau), "power": quadrature(self.tau * self.V), "jerk": jerk,
+        power = [tau * v for tau, v in zip(self.local_tau, self.v)]
+        return {"effort": quadrature(self.local_tau), "power": quadrature(power), "jerk": jerk,
                 "time": self.T if self.free_time else ca.DM(0)}
 
     def constraints(self):
@@ -330,6 +357,25 @@ class Transcription:
         lbg = np.concatenate([np.repeat(b.lower[:, None], b.expr.shape[1], 1).ravel("F") for b in self.blocks])
         ubg = np.concatenate([np.repeat(b.upper[:, None], b.expr.shape[1], 1).ravel("F") for b in self.blocks])
         return g, lbg, ubg
+
+    def stage_form(self) -> StageForm:
+        """The stagewise NLP as Fatrop needs it: constraints in stage order (each stage's
+        gap-closing rows first, then its path constraints) and the sizes N, nx, nu, ng."""
+        if not self.stagewise:
+            raise ValueError("the stage structure exists for the stagewise layout only")
+        g, lbg, ubg = self.constraints()
+        stages, gap = [], []
+        for block in self.blocks:
+            rows, cols = block.expr.shape
+            numbers = block.column_numbers if block.column_numbers is not None else np.arange(cols)
+            stage = numbers if block.columns == "interval" else np.minimum(numbers // (self.m - 1), self.N)
+            stages.append(np.repeat(stage, rows))
+            gap.append(np.full(rows * cols, block.name == "stage continuity"))
+        stages, gap = np.concatenate(stages), np.concatenate(gap)
+        order = np.lexsort((np.arange(stages.size), ~gap, stages))
+        ng = [int(np.sum((stages == k) & ~gap)) for k in range(self.N + 1)]
+        structure = {"N": self.N, "nx": [self.nx] * (self.N + 1), "nu": [self.nu] * self.N + [0], "ng": ng}
+        return StageForm(g[order.tolist()], lbg[order], ubg[order], structure, order)
 
     def violations(self, g_value: np.ndarray, tol: float) -> list[str]:
         """Constraints violated at a point, grouped by name, row and node/interval span."""
@@ -360,9 +406,9 @@ class Transcription:
     def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:
         """The plan at a point of the NLP, as the polynomials the scheme implies."""
         n = self.n
-        duration = float(x[-1]) if self.free_time else float(self.problem.duration_s)
-        w = np.asarray(x[: 3 * n * self.nodes]).reshape((3 * n, self.nodes), order="F")
-        Q, V, A = w[:n], w[n : 2 * n], w[2 * n :]
+        W, T = ca.Function("nodes", [self._vector], [self.W, self.T])(x)
+        W, duration = np.array(W), float(T)
+        Q, V, A = W[:n], W[n : 2 * n], W[2 * n :]
         tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))
         knots = self.knot_times(duration)
         return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
@@ -377,44 +423,30 @@ def transcribe_and_solve(
     path_constraints=None,
     scales: dict | None = None,
 ) -> CollocationResult:
-    """Build the collocation NLP of ``problem`` (scheme and mesh from the file) and solve it with Ipopt."""
+    """Build the collocation NLP of ``problem`` (scheme, mesh and solver from the file) and solve it."""
     t_build = time.perf_counter()
-    settings = problem.transcription
+    settings, solver = problem.transcription, problem.solver
     scheme = make_scheme(settings.method, settings.degree)
     if fractions is None:
         fractions = np.full(settings.intervals, 1.0 / settings.intervals)
-    nlp = Transcription(problem, model, scheme, fractions, warm_start, path_constraints, scales)
-    g, lbg, ubg = nlp.constraints()
-    x = nlp.variables()
-    lbx, ubx = ca.vec(nlp.lbx), ca.vec(nlp.ubx)
-    if nlp.free_time:
-        low, high = problem.duration_bounds_s
-        lbx, ubx = ca.vertcat(lbx, low), ca.vertcat(ubx, high)
-    options = {**DEFAULT_IPOPT_OPTIONS, "max_iter": problem.solver.max_iter, **problem.solver.ipopt}
-    nlp_options = {"ipopt": options, "print_time": False, "record_time": True}
-    if on_iteration is not None:
-        nlp_options["iteration_callback"] = _IterationCounter(x.numel(), g.shape[0], on_iteration)
-    solver = ca.nlpsol("hat_placement", "ipopt", {"x": x, "f": nlp.objective, "g": g}, nlp_options)
-    build_time = time.perf_counter() - t_build
-
-    t_solve = time.perf_counter()
-    sol = solver(x0=nlp.initial_guess(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    solve_time = time.perf_counter() - t_solve
-    stats = solver.stats()
-    x_value = np.array(sol["x"]).ravel()
-    success = bool(stats.get("success", False))
-    violations = [] if success else nlp.violations(np.array(sol["g"]).ravel(), 1e-6)
-    trajectory = nlp.trajectory(x_value)
+    stagewise = solver.backend == "fatrop"
+    nlp = Transcription(problem, model, scheme, fractions, warm_start, path_constraints, scales, stagewise)
+    options = solver.fatrop if stagewise else solver.ipopt
+    transcription_time = time.perf_counter() - t_build
+    sol = solve_nlp(nlp, solver.backend, solver.max_iter, options, on_iteration, solver.compile)
+    violations = [] if sol.success else nlp.violations(sol.g, 1e-6)
+    trajectory = nlp.trajectory(sol.x)
     return CollocationResult(
         trajectory=trajectory,
-        success=success,
-        status=str(stats.get("return_status", "unknown")),
-        iterations=int(stats.get("iter_count", -1)),
-        solve_time_s=solve_time,
-        build_time_s=build_time,
-        objective=float(sol["f"]),
+        success=sol.success,
+        status=sol.status,
+        iterations=sol.iterations,
+        solve_time_s=sol.solve_time_s,
+        build_time_s=transcription_time + sol.build_time_s,
+        objective=sol.objective,
         duration_s=trajectory.duration,
         constraint_violations=violations,
         scales=nlp.scales,
-        stats=stats,
+        stats=sol.stats,
+        compiled=sol.compiled,
     )

@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from .baseline import BaselinePlan, plan_baseline, quintic_min_duration
-from .collocation import CollocationResult, describe_status, transcribe_and_solve
+from .collocation import CollocationResult, transcribe_and_solve
 from .diagnose import ImpossibleProblem, precheck
 from .geometry import clearance_function, min_clearance_along
 from .plots import plot_solution
 from .problem import Problem
 from .refine import solve_refined
+from .solvers import describe_status
 from .report import build_report, planner_entry, write_results
 from .verify import Verdict, verify
 
@@ -110,7 +111,7 @@ def plan(problem: Problem, model, goal, on_iteration=None) -> Plans:
     check_clearance(problem, model, result.trajectory, verdict)
     if not result.success:
         verdict.feasible = False
-        verdict.violations[:0] = [f"solver: Ipopt stopped with {describe_status(result.status)}"] + [
+        verdict.violations[:0] = [f"solver: {problem.solver.backend.capitalize()} stopped with {describe_status(result.status)}"] + [
             f"last iterate: {v}" for v in result.constraint_violations]
     if problem.duration_free:
         extra["minimum_time"] = minimum_time_summary(result, shortest_quintic)
@@ -136,6 +137,8 @@ def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=Non
         "collocation": planner_entry(plans.verdict, {
             "solve_time_s": result.solve_time_s, "build_time_s": result.build_time_s,
             "iterations": result.iterations, "solver_status": result.status,
+            "solver_backend": problem.solver.backend,
+            **({"compiled_code": result.compiled} if result.compiled is not None else {}),
         }),
     }
     report = build_report(problem, source, planners, plans.extra)

@@ -177,8 +177,22 @@ class Objective(Strict):
 
 
 class Solver(Strict):
+    """The NLP solver: Ipopt (the reference, the default) or Fatrop (exploits the optimal-control
+    structure: the same NLP stated stage by stage), with options passed as they are."""
+
+    backend: Literal["ipopt", "fatrop"] = "ipopt"
+    compile: Annotated[bool, StrictValue()] = False  # NLP functions as C, compiled once, cached on disk
     max_iter: Annotated[int, StrictValue(), Field(ge=1, le=100_000)] = 3000
     ipopt: dict[str, IpoptValue] = {}  # passed to Ipopt as-is, e.g. {tol: 1e-9, mu_strategy: adaptive}
+    fatrop: dict[str, IpoptValue] = {}  # passed to Fatrop as-is, e.g. {mu_init: 1e-2}
+
+    @model_validator(mode="after")
+    def _options_match_backend(self):
+        if self.backend == "ipopt" and self.fatrop:
+            raise ValueError("solver.fatrop options are given but solver.backend is ipopt")
+        if self.backend == "fatrop" and self.ipopt:
+            raise ValueError("solver.ipopt options are given but solver.backend is fatrop")
+        return self
 
 
 class Verify(Strict):
@@ -780,7 +794,7 @@ _UNION_TAGS = {"<number>", "<list>", "<integer>", "<string>", "<free>"}
 
 def _union_site(prefix: tuple) -> bool:
     """Whether pydantic puts a union member's tag after ``prefix`` in an error location."""
-    if len(prefix) == 3 and prefix[:2] == ("solver", "ipopt"):
+    if len(prefix) == 3 and prefix[:2] in (("solver", "ipopt"), ("solver", "fatrop")):
         return True
     annotation = _annotation(prefix)
     return get_origin(annotation) is Union and type(None) not in get_args(annotation)

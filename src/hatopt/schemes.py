@@ -153,17 +153,22 @@ def interval_polynomials(scheme: Scheme, Q, V, A, tau, H) -> dict:
     """
     m = len(scheme.points)
     local = local_slices(m, (Q.shape[1] - 1) // (m - 1))
+    return local_polynomials(scheme, *([X[:, sl] for sl in local] for X in (Q, V, A, tau)), H)
+
+
+def local_polynomials(scheme: Scheme, q, v, a, tau, H) -> dict:
+    """Like :func:`interval_polynomials`, from lists over the scheme's local points of (n x N) values."""
+    m = len(scheme.points)
 
     def combine(matrix, values):
         return [sum(matrix[i, p] * values[i] for i in range(m) if matrix[i, p] != 0) for p in range(matrix.shape[1])]
 
-    q, v, a, t = ([X[:, sl] for sl in local] for X in (Q, V, A, tau))
     out = {}
     for name, values, slopes in (("q", q, v), ("v", v, a)):
         base, slope = combine(scheme.state_value, values), combine(scheme.state_slope, slopes)
         out[name] = [b + H * d if not _is_zero(d) else b for b, d in zip(base, slope)]
     out["a"] = combine(scheme.control, a)
-    out["tau"] = combine(scheme.control, t)
+    out["tau"] = combine(scheme.control, tau)
     return out
 
 

@@ -1,0 +1,93 @@
+"""CasADi C code generation for the NLP's functions, compiled once and cached on disk.
+
+The solver is first built as usual (SX functions evaluated by CasADi's virtual machine); then
+the functions it calls every iteration (objective, constraints, their gradient, Jacobian and
+the Hessian of the Lagrangian) are generated as C, compiled with the machine's C compiler
+into a shared library, and the solver is rebuilt on that library. The library's file name is
+a hash of everything the code depends on (CasADi version, backend, compiler flags and the
+serialised NLP itself), so a second run of the same problem loads it without compiling, and
+any change of model, mesh or problem data gives a new name. Libraries are written under a
+temporary name and renamed into place, so concurrent runs never load a half-written file.
+
+Without a C compiler the plain solver is returned with a note saying so.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+# the functions an nlpsol calls; not every backend uses every one
+SOLVER_FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+
+
+def cache_dir() -> Path:
+    """Where compiled NLPs live: $HATOPT_CACHE_DIR, else $XDG_CACHE_HOME/hatopt, else ~/.cache/hatopt."""
+    if os.environ.get("HATOPT_CACHE_DIR"):
+        return Path(os.environ["HATOPT_CACHE_DIR"])
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hatopt"
+
+
+def find_compiler() -> str | None:
+    """The C compiler named by $CC (default gcc), or None when there is none."""
+    return shutil.which(os.environ.get("CC", "gcc"))
+
+
+def library_key(backend: str, nlp: dict, options: dict) -> str:
+    """A hash of what the generated code depends on."""
+    digest = hashlib.sha256()
+    structure = {k: v for k, v in options.items() if k in ("N", "nx", "nu", "ng", "structure_detection")}
+    for part in (ca.__version__, backend, " ".join(COMPILER_FLAGS), repr(sorted(structure.items()))):
+        digest.update(part.encode())
+    digest.update(ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]]).serialize().encode())
+    return digest.hexdigest()[:24]
+
+
+def compiled_nlpsol(name: str, backend: str, nlp: dict, options: dict, folder: Path | None = None):
+    """An nlpsol whose functions are compiled C, from the cache when possible.
+
+    Returns (solver, info): info says whether the library was compiled now, found in the
+    cache, or unavailable (no compiler, or compilation failed: the plain solver then).
+    """
+    folder = cache_dir() if folder is None else Path(folder)
+    plain = ca.nlpsol(name, backend, nlp, options)
+    library = folder / f"nlp_{backend}_{library_key(backend, nlp, options)}.so"
+    info = {"library": str(library), "compiled_now": False}
+    if not library.exists():
+        compiler = find_compiler()
+        if compiler is None:
+            return plain, {**info, "library": None,
+                           "note": "no C compiler found ($CC or gcc): solved with CasADi's interpreted functions, slower"}
+        error = _compile(plain, nlp, compiler, library)
+        if error:
+            return plain, {**info, "library": None, "note": f"compilation failed, solved uncompiled: {error}"}
+        info["compiled_now"] = True
+    return ca.nlpsol(name, backend, str(library), options), info
+
+
+def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
+    """Generate and compile the solver's functions into ``library``; an error message or None."""
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+        source = "nlp_functions.c"
+        generator = ca.CodeGenerator(source, {"with_header": False})
+        generator.add(ca.Function("nlp", {"x": nlp["x"], "p": ca.SX(0, 1), "f": nlp["f"], "g": nlp["g"]},
+                                  ["x", "p"], ["f", "g"]))
+        for function in SOLVER_FUNCTIONS:
+            if solver.has_function(function):
+                generator.add(solver.get_function(function))
+        generator.generate(tmp + os.sep)
+        partial = Path(tmp) / library.name
+        run = subprocess.run([compiler, *COMPILER_FLAGS, str(Path(tmp) / source), "-o", str(partial)],
+                             capture_output=True, text=True)
+        if run.returncode != 0:
+            return (run.stderr.strip().splitlines() or ["exit code " + str(run.returncode)])[-1]
+        os.replace(partial, library)
+    return None

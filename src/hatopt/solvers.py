@@ -1,0 +1,196 @@
+"""NLP solver backends behind one call: Ipopt (the reference, the default) and Fatrop.
+
+Both solve the same NLP of :class:`hatopt.collocation.Transcription`; what differs is its
+layout. Ipopt takes the plain layout (knots shared between intervals) and a general sparse
+linear solver (MUMPS). Fatrop takes the stagewise layout, told its stage sizes N, nx, nu, ng
+("manual" structure, so nothing is left to detection), and factorises each Newton system by
+a Riccati recursion over the stages, linear in N. Its gap-closing constraints must read
+x_k+1 - F(x_k, u_k) = 0 (coefficient +1 on x_k+1; measured: -1 is refused).
+
+:func:`solve_nlp` returns what both have in common: the point, the constraint values in the
+transcription's own block order, success, a status code and its meaning, iterations and
+CasADi's timing statistics.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .compiled import compiled_nlpsol
+
+# Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
+# Measured alternatives (iterations on hat_3r / weak_shoulder /
+# min_time / head, and hat_3r at N = 400): default 26 / 23 / 31 / 235, 27; mu_init 1e-3
+# 23 / 27 / 26 / 159, 33 (N = 400 solve 1.17 -> 1.45 s); mu_strategy adaptive 17 / 24 / 33 / 285.
+# No option wins everywhere, so the default stays and hat_3r_head sets mu_init in its file.
+DEFAULT_IPOPT_OPTIONS = {
+    "tol": 1e-8,
+    "constr_viol_tol": 1e-9,
+    "print_level": 0,
+    "sb": "yes",
+}
+
+# Fatrop's options have Ipopt's names (tol, constr_viol_tol, mu_init, bound_push, ...).
+# Measured, iterations on hat_3r / weak_shoulder / min_time / head: with tol 1e-8, Fatrop's
+# default mu_init 51 / 60 / 598 / 240, mu_init 1e-2 33 / 37 / 383 / 363, 1e-3 37 / 37 / 378 /
+# 405, and at 30 intervals minimum time stalls with the dual infeasibility at 1.6e-7 (Fatrop's
+# tolerance is unscaled, Ipopt's is scaled). tol 1e-7 with mu_init 1e-2: 28 / 32 / 43 / 355, the
+# same optimum as Ipopt to 3e-6 (effort) and 1e-4 (minimum time).
+DEFAULT_FATROP_OPTIONS = {
+    "tol": 1e-7,
+    "constr_viol_tol": 1e-9,
+    "mu_init": 1e-2,
+    "print_level": 0,
+}
+
+STATUS_WORDS = {  # the solvers' return status, said in words for reports
+    "Solve_Succeeded": "converged to an optimum",
+    "Solved_To_Acceptable_Level": "converged to the acceptable (looser) tolerance only",
+    "Infeasible_Problem_Detected": "locally infeasible: Ipopt found no motion that meets every constraint",
+    "Maximum_Iterations_Exceeded": "stopped at the iteration cap (solver.max_iter)",
+    "Maximum_CpuTime_Exceeded": "stopped at the time cap",
+    "Restoration_Failed": "the restoration phase failed to find a feasible point",
+    "Search_Direction_Becomes_Too_Small": "stalled: the search direction became too small",
+    "Error_In_Step_Computation": "failed: error in the step computation",
+    "User_Requested_Stop": "interrupted by the user",
+    "Invalid_Number_Detected": "failed: NaN or infinity in a function evaluation",
+    "SOLVER_RET_SUCCESS": "converged to an optimum",
+    "SOLVER_RET_LIMITED": "stopped at the iteration cap (solver.max_iter)",
+    "SOLVER_RET_INFEASIBLE": "locally infeasible: Fatrop found no motion that meets every constraint",
+    "SOLVER_RET_NAN": "failed: NaN or infinity in a function evaluation",
+    "SOLVER_RET_UNKNOWN": "failed: Fatrop stopped without converging",
+}
+
+
+def describe_status(status: str) -> str:
+    """A solver's status code followed by what it means."""
+    return f"{status} ({STATUS_WORDS[status]})" if status in STATUS_WORDS else status
+
+
+class SolverOptionError(ValueError):
+    """An option in solver.ipopt / solver.fatrop that the solver does not know."""
+
+
+@dataclass
+class NlpSolution:
+    """What a backend returns, the same for every backend."""
+
+    x: np.ndarray
+    g: np.ndarray  # in the transcription's block order, whatever order the backend used
+    objective: float
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    stats: dict
+    compiled: dict | None = None  # see hatopt.compiled.compiled_nlpsol: library, compiled_now, note
+
+
+class _IterationCounter(ca.Callback):
+    """Iteration callback that forwards the iteration number to ``on_iteration``."""
+
+    def __init__(self, nx: int, ng: int, on_iteration):
+        ca.Callback.__init__(self)
+        self._nx, self._ng, self._on_iteration, self._count = nx, ng, on_iteration, 0
+        self.construct("iteration_counter", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        sizes = {"f": 1, "x": self._nx, "lam_x": self._nx, "g": self._ng, "lam_g": self._ng, "p": 0, "lam_p": 0}
+        return ca.Sparsity.dense(sizes[name], 1)
+
+    def eval(self, arg):
+        self._count += 1
+        self._on_iteration(self._count)
+        return [0]
+
+
+# how CasADi words a rejected option (casadi 3.8), with the option's name last
+_OPTION_ERRORS = re.compile(r"(?:No such IPOPT option|Fatrop option not supported|Invalid option value[^:]*):\s*(\S+)")
+
+
+@contextlib.contextmanager
+def _option_errors(backend: str):
+    """Turn CasADi's error for an unknown or ill-typed solver option into a SolverOptionError."""
+    try:
+        yield
+    except RuntimeError as error:
+        found = _OPTION_ERRORS.search(str(error))
+        if found is None and "type mismatch" in str(error):
+            raise SolverOptionError(f"solver.{backend}: an option's value has the wrong type "
+                                    "(a number where the solver wants text, or the other way round)") from None
+        if found is None:
+            raise
+        raise SolverOptionError(f"solver.{backend}.{found.group(1)}: {backend.capitalize()} has no such option "
+                                f"(or not with this value); see its documentation for the names") from None
+
+
+def solve_nlp(nlp, backend: str, max_iter: int, options: dict, on_iteration=None,
+              compile: bool = False) -> NlpSolution:
+    """Solve a :class:`~hatopt.collocation.Transcription` (built in the backend's layout),
+    with its functions compiled to C and cached on disk when ``compile`` is set."""
+    t_build = time.perf_counter()
+    x = nlp.variables()
+    nlp_options = {"print_time": False, "record_time": True}
+    if backend == "ipopt":
+        g, lbg, ubg = nlp.constraints()
+        to_blocks = None
+        nlp_options["ipopt"] = {**DEFAULT_IPOPT_OPTIONS, "max_iter": max_iter, **options}
+    elif backend == "fatrop":
+        form = nlp.stage_form()
+        g, lbg, ubg, to_blocks = form.g, form.lbg, form.ubg, form.block_values
+        nlp_options.update(structure_detection="manual", **form.structure)
+        nlp_options["fatrop"] = {**DEFAULT_FATROP_OPTIONS, "max_iter": max_iter, **options}
+    else:
+        raise ValueError(f"unknown solver backend {backend!r}")
+    if on_iteration is not None:
+        nlp_options["iteration_callback"] = _IterationCounter(x.numel(), g.shape[0], on_iteration)
+    problem = {"x": x, "f": nlp.objective, "g": g}
+    compiled = None
+    with _option_errors(backend):
+        if compile:
+            solver, compiled = compiled_nlpsol("hat_placement", backend, problem, nlp_options)
+        else:
+            solver = ca.nlpsol("hat_placement", backend, problem, nlp_options)
+    build_time = time.perf_counter() - t_build
+
+    t_solve = time.perf_counter()
+    with _option_errors(backend):  # Fatrop reads its options only when it starts
+        sol = solver(x0=nlp.initial_guess(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
+    solve_time = time.perf_counter() - t_solve
+    stats = solver.stats()
+    g_value = np.array(sol["g"]).ravel()
+    if to_blocks is not None:
+        g_value = to_blocks(g_value)
+    status_key = "unified_return_status" if backend == "fatrop" else "return_status"
+    return NlpSolution(
+        x=np.array(sol["x"]).ravel(),
+        g=g_value,
+        objective=float(sol["f"]),
+        success=bool(stats.get("success", False)),
+        status=str(stats.get(status_key, "unknown")),
+        iterations=int(stats.get("iter_count", -1)),
+        solve_time_s=solve_time,
+        build_time_s=build_time,
+        stats=stats,
+        compiled=compiled,
+    )

@@ -1,0 +1,138 @@
+"""The fast paths give the plain path's answer: Fatrop on the stagewise layout, compiled code.
+
+The plain path is Ipopt on the plain layout with CasADi's interpreted SX functions. Every
+other path solves the same NLP (the stagewise layout only duplicates each interval's right
+knot, tied to the next stage's state by the gap-closing constraint), so the optimum must be
+the same within the solvers' tolerance (tol 1e-8), and the plan must pass the same
+independent verification.
+"""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli, solved
+from hatopt import compiled
+from hatopt.baseline import plan_baseline
+from hatopt.collocation import Transcription
+from hatopt.diagnose import precheck
+from hatopt.pipeline import baseline_duration
+from hatopt.problem import Solver, Transcription as Mesh, load_problem
+from hatopt.schemes import make_scheme
+from hatopt.solvers import solve_nlp
+
+HAT = ROOT / "problems" / "hat_3r.yaml"
+
+
+def _knot_gap(a, b) -> float:
+    """Largest difference of q, v, tau between two plans, sampled at a's knots."""
+    x, y = a.sample(a.knots), b.sample(a.knots)
+    return max(float(np.max(np.abs(x[key] - y[key]))) for key in ("q", "v", "tau"))
+
+
+def test_fatrop_finds_ipopts_optimum_on_the_hat_problem(hat_3r):
+    fast = solved(HAT, solver=Solver(backend="fatrop"))
+    assert fast.result.success and fast.verdict.feasible, fast.verdict.violations
+    assert fast.result.objective == pytest.approx(hat_3r.result.objective, rel=1e-5)
+    assert _knot_gap(fast.result.trajectory, hat_3r.result.trajectory) < 1e-3
+
+
+@pytest.mark.parametrize("method,degree", [("trapezoidal", 3), ("radau", 3)])
+def test_fatrop_solves_every_scheme_to_the_same_optimum(method, degree):
+    mesh = Mesh(method=method, degree=degree, intervals=20)
+    plain = solved(HAT, transcription=mesh)
+    fast = solved(HAT, transcription=mesh, solver=Solver(backend="fatrop"))
+    assert plain.result.success and fast.result.success
+    assert fast.result.objective == pytest.approx(plain.result.objective, rel=1e-5)
+    # the same plan, so the verifier finds the same accuracy (trapezoidal at 20 intervals fails it alike)
+    assert fast.verdict.feasible == plain.verdict.feasible
+    assert fast.verdict.max_interval_defect_v_rad_s == pytest.approx(plain.verdict.max_interval_defect_v_rad_s, rel=1e-3)
+
+
+def test_fatrop_minimum_time_matches_ipopt():
+    mesh = Mesh(intervals=30)
+    path = ROOT / "problems" / "hat_3r_min_time.yaml"
+    plain = solved(path, transcription=mesh)
+    fast = solved(path, transcription=mesh, solver=Solver(backend="fatrop"))
+    assert plain.result.success and fast.result.success
+    assert fast.result.duration_s == pytest.approx(plain.result.duration_s, rel=1e-5)
+
+
+def _nlp(stagewise: bool, intervals: int = 10):
+    problem = load_problem(HAT).model_copy(update={"transcription": Mesh(intervals=intervals)})
+    model = problem.build_model()
+    goal = precheck(problem, model)
+    baseline = plan_baseline(problem, model, goal, baseline_duration(problem, model, goal)[0])
+    scheme = make_scheme("hermite-simpson")
+    return Transcription(problem, model, scheme, np.full(intervals, 1 / intervals), baseline.trajectory,
+                         stagewise=stagewise)
+
+
+def test_the_stagewise_layout_is_the_same_nlp():
+    plain, stagewise = _nlp(False), _nlp(True)
+    # the same warm start gives the same plan and the same cost terms
+    assert _knot_gap(plain.trajectory(plain.initial_guess()), stagewise.trajectory(stagewise.initial_guess())) < 1e-12
+    assert stagewise.scales == pytest.approx(plain.scales, rel=1e-12)
+    a, b = solve_nlp(plain, "ipopt", 200, {}), solve_nlp(stagewise, "ipopt", 200, {})
+    assert a.success and b.success
+    assert b.objective == pytest.approx(a.objective, rel=1e-7)
+    form = stagewise.stage_form()
+    sizes = form.structure
+    assert sizes["N"] == 10 and sizes["nx"] == [9] * 11 and sizes["nu"] == [18] * 10 + [0]
+    # every constraint row is in exactly one stage: gap-closing rows plus the stages' own rows
+    assert sum(sizes["ng"]) + sum(sizes["nx"][1:]) == form.g.shape[0]
+    # constraint values come back in block order, so violations are reported as on the plain path
+    x = stagewise.initial_guess() + np.random.default_rng(0).normal(0, 0.01, stagewise.initial_guess().shape)
+    in_blocks = np.array(ca.Function("g", [stagewise.variables()], [stagewise.constraints()[0]])(x)).ravel()
+    in_stages = np.array(ca.Function("g", [stagewise.variables()], [form.g])(x)).ravel()
+    assert np.array_equal(form.block_values(in_stages), in_blocks)
+
+
+@pytest.mark.parametrize("backend", ["ipopt", "fatrop"])
+def test_compiled_code_is_cached_and_gives_the_same_optimum(tmp_path, monkeypatch, backend):
+    monkeypatch.setenv("HATOPT_CACHE_DIR", str(tmp_path))
+    nlp = _nlp(backend == "fatrop", intervals=3)
+    plain = solve_nlp(nlp, backend, 200, {})
+    first = solve_nlp(nlp, backend, 200, {}, compile=True)
+    assert first.compiled["compiled_now"] and "note" not in first.compiled
+    library = tmp_path / first.compiled["library"].split("/")[-1]
+    assert library.exists() and list(tmp_path.iterdir()) == [library]  # nothing half-written left behind
+    second = solve_nlp(nlp, backend, 200, {}, compile=True)
+    assert not second.compiled["compiled_now"] and second.compiled["library"] == first.compiled["library"]
+    for run in (first, second):
+        assert run.success and run.iterations == plain.iterations
+        assert run.objective == pytest.approx(plain.objective, rel=1e-10)
+        assert np.allclose(run.x, plain.x, atol=1e-9)
+
+
+def test_a_machine_without_a_c_compiler_still_solves_with_a_note(tmp_path, monkeypatch):
+    monkeypatch.setenv("HATOPT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "no-such-compiler-hatopt")
+    nlp = _nlp(False, intervals=3)
+    run = solve_nlp(nlp, "ipopt", 200, {}, compile=True)
+    assert run.success and run.compiled["library"] is None
+    assert "no C compiler" in run.compiled["note"]
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_different_problem_gets_a_different_library():
+    a, b = _nlp(False, 3), _nlp(False, 4)
+    key = {backend: compiled.library_key(backend, {"x": n.variables(), "f": n.objective, "g": n.constraints()[0]}, {})
+           for backend, n in (("ipopt", a),)}
+    assert key["ipopt"] != compiled.library_key("ipopt", {"x": b.variables(), "f": b.objective,
+                                                          "g": b.constraints()[0]}, {})
+    assert key["ipopt"] == compiled.library_key("ipopt", {"x": a.variables(), "f": a.objective,
+                                                          "g": a.constraints()[0]}, {})
+
+
+def test_cli_backend_option_solves_with_fatrop(tmp_path):
+    result = run_cli("solve", HAT, "--backend", "fatrop", "--no-plots", "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
+    entry = report["planners"]["collocation"]
+    assert entry["solver_backend"] == "fatrop" and entry["solver_status"] == "SOLVER_RET_SUCCESS"
+    assert entry["feasible"]
