@@ -28,7 +28,8 @@ def test_short_benchmark_writes_every_case_with_positive_figures(tmp_path):
         by_kind.setdefault(case["kind"], []).append(case)
 
     hat = [c for c in by_kind["collocation"] if c["problem"] == "hat_3r"]
-    assert [c["intervals"] for c in hat] == list(bench.SHORT_INTERVALS)
+    for path in bench.PATHS:
+        assert [c["intervals"] for c in hat if c["path"] == path] == list(bench.SHORT_INTERVALS), path
     for case in hat:
         assert case["success"], case["statuses"]
         for key in ("build_time_s", "solve_time_s", "time_per_iteration_s", "ipopt_t_wall_total_s",
@@ -51,11 +52,19 @@ def test_short_benchmark_writes_every_case_with_positive_figures(tmp_path):
         assert case["runs"] == 1 and _positive(case["wall_time_s"])
         assert all(isinstance(code, int) for code in case["returncodes"])
 
-    exponents = results["fitted_exponents"]
-    assert exponents["intervals"] == list(bench.SHORT_INTERVALS)
-    for key in ("time_per_iteration", "solve_time"):
-        assert isinstance(exponents[key], float) and math.isfinite(exponents[key]), key
+    for path in bench.PATHS:
+        exponents = results["fitted_exponents"][path]
+        assert exponents["intervals"] == list(bench.SHORT_INTERVALS)
+        for key in ("time_per_iteration", "solve_time"):
+            assert isinstance(exponents[key], float) and math.isfinite(exponents[key]), key
     assert any("time/iteration" in t["target"] for t in results["targets"])
+    assert any("fatrop solve time" in t["target"] for t in results["targets"])
+    # every fast path is compared with the plain one measured in the same run, and finds its optimum
+    ratios = {r["case"]: r for r in results["plain_path_ratios"]}
+    for n in bench.SHORT_INTERVALS:
+        row = ratios[f"hat_3r/N={n}/fatrop"]
+        assert row["plain"] == f"hat_3r/N={n}/ipopt" and row["solve_time"] > 0
+        assert row["objective_rel_diff"] < 1e-4
 
 
 def test_fit_exponent_recovers_a_power_law():

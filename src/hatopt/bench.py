@@ -65,9 +65,16 @@ FUNCTION_EVAL_KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l",
 TARGETS = {
     "solve_time_s_N50": 0.150,
     "solve_time_s_N400": 1.2,
+    "fatrop_solve_time_s_N50": 0.030,
+    "fatrop_solve_time_s_N400": 0.250,
     "iterations": 45,
     "time_per_iteration_exponent": 1.1,
 }
+PLAIN_PATH = "ipopt"  # SX functions, interpreted, Ipopt with hatopt's default options: the reference
+# the solver paths timed on every hat case, and (full mode) the compiled ones at N = 50
+PATHS = ("ipopt", "fatrop")
+COMPILED_PATHS = ("ipopt+compiled", "fatrop+compiled")
+COMPILED_INTERVALS = 50
 
 
 # --------------------------------------------------------------------------------------------
@@ -158,6 +165,13 @@ def _split(stats: dict) -> dict:
             "calls": {k: int(stats[f"n_call_{k}"]) for k in FUNCTION_EVAL_KEYS if f"n_call_{k}" in stats}}
 
 
+def with_path(problem, path: str):
+    """``problem`` solved along a path: "ipopt" or "fatrop", "+compiled" for compiled functions."""
+    backend, _, compiled = path.partition("+")
+    return problem.model_copy(update={"solver": problem.solver.model_copy(
+        update={"backend": backend, "compile": bool(compiled), "ipopt": {}, "fatrop": {}})})
+
+
 def solve_once(problem) -> dict:
     """One solve as ``pipeline.solve_problem`` does it (no verify, no plots), with its timings."""
     from .baseline import plan_baseline
@@ -182,31 +196,42 @@ def solve_once(problem) -> dict:
         "time_per_iteration_s": float(result.solve_time_s) / iterations if iterations > 0 else float("nan"),
         "success": bool(result.success),
         "status": result.status,
+        "objective": float(result.objective),
+        "compiled_now": bool(result.compiled and result.compiled.get("compiled_now")),
+        "compile_note": (result.compiled or {}).get("note"),
         "split": split,
         "_result": result,
         "_model": model,
     }
 
 
-def solve_case(name: str, problem, repeats: int, progress) -> tuple[dict, list[dict]]:
-    """``repeats`` solves of ``problem``: the case's summary and the raw runs."""
-    runs = []
+def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PATH) -> tuple[dict, list[dict]]:
+    """``repeats`` solves of ``problem`` along ``path``: the case's summary and the raw runs.
+
+    With compiled code the first run compiles (or finds the library in the cache); it is
+    reported as ``first_run`` and left out of the medians, which are then warm-cache figures.
+    """
+    problem = with_path(problem, path)
+    runs, first = [], None
     N = problem.transcription.intervals
+    if problem.solver.compile:
+        progress(f"{name} N={N} {path}: first run (compiles unless cached)")
+        first = solve_once(problem)
     for k in range(repeats):
-        progress(f"{name} N={N}: solve {k + 1}/{repeats}")
+        progress(f"{name} N={N} {path}: solve {k + 1}/{repeats}")
         runs.append(solve_once(problem))
     split = [r["split"] for r in runs]
     keys = sorted({k for s in split for k in s["parts"]})
     case = {
-        "id": f"{name}/N={N}",
+        "id": f"{name}/N={N}/{path}",
         "kind": "collocation",
         "problem": name,
+        "path": path,
         "intervals": N,
         "joints": problem.robot.n_joints,
         "runs": repeats,
         "success": all(r["success"] for r in runs),
         "statuses": sorted({r["status"] for r in runs}),
-        "nlp_variables": 3 * problem.robot.n_joints * (2 * N + 1),
         "model_and_baseline_s": summary(r["model_and_baseline_s"] for r in runs),
         "build_time_s": summary(r["build_time_s"] for r in runs),
         "solve_time_s": summary(r["solve_time_s"] for r in runs),
@@ -220,7 +245,11 @@ def solve_case(name: str, problem, repeats: int, progress) -> tuple[dict, list[d
         "function_eval_parts_s": {k: summary(s["parts"].get(k, 0.0) for s in split) for k in keys},
         "function_eval_calls": {k: int(np.median([s["calls"].get(k, 0) for s in split])) for k in keys},
         "function_eval_keys_missing": [f"t_wall_{k}" for k in FUNCTION_EVAL_KEYS if k not in keys],
+        "objective": summary(r["objective"] for r in runs),
     }
+    if first is not None:
+        case["first_run"] = {"build_time_s": first["build_time_s"], "solve_time_s": first["solve_time_s"],
+                             "compiled_now": first["compiled_now"], "note": first["compile_note"]}
     return case, runs
 
 
@@ -313,6 +342,12 @@ def _cli_case(hat_file: Path, runs: int, plots: bool, progress) -> dict:
 
 
 def _exponents(hat_cases: list[dict]) -> dict:
+    """Fitted growth exponents, per solver path."""
+    return {path: _path_exponents([c for c in hat_cases if c["path"] == path])
+            for path in dict.fromkeys(c["path"] for c in hat_cases)}
+
+
+def _path_exponents(hat_cases: list[dict]) -> dict:
     cases = [c for c in hat_cases if c.get("success")]
     sizes = [c["intervals"] for c in cases]
 
@@ -340,21 +375,42 @@ def _exponents(hat_cases: list[dict]) -> dict:
 def _target_ratios(hat_cases: list[dict], arm: dict, exponents: dict) -> list[dict]:
     """Each applicable target with the measured value and the ratio measured / target (≤ 1 meets)."""
     rows = []
-    by_n = {c["intervals"]: c for c in hat_cases}
-    for n, key in ((50, "solve_time_s_N50"), (400, "solve_time_s_N400")):
-        if n in by_n:
-            value = by_n[n]["solve_time_s"]["median"]
-            rows.append({"target": f"hat_3r N={n} solve time ≤ {TARGETS[key]:g} s", "case": by_n[n]["id"],
-                         "measured": value, "limit": TARGETS[key], "ratio": value / TARGETS[key]})
-    for case in hat_cases + ([arm] if not arm.get("skipped") else []):
+    by_n = {(c["path"], c["intervals"]): c for c in hat_cases}
+    for path, prefix in (("ipopt", ""), ("fatrop", "fatrop_")):
+        for n in (50, 400):
+            key = f"{prefix}solve_time_s_N{n}"
+            if (path, n) in by_n:
+                case = by_n[path, n]
+                value = case["solve_time_s"]["median"]
+                rows.append({"target": f"hat_3r N={n} {path} solve time ≤ {TARGETS[key]:g} s", "case": case["id"],
+                             "measured": value, "limit": TARGETS[key], "ratio": value / TARGETS[key]})
+    for case in [c for c in hat_cases if c["path"] == PLAIN_PATH] + ([arm] if not arm.get("skipped") else []):
         value = case["iterations"]["max"]
         rows.append({"target": f"{case['id']} iterations ≤ {TARGETS['iterations']}", "case": case["id"],
                      "measured": value, "limit": TARGETS["iterations"], "ratio": value / TARGETS["iterations"]})
-    p = exponents.get("time_per_iteration")
-    if p is not None:
-        limit = TARGETS["time_per_iteration_exponent"]
-        rows.append({"target": f"time/iteration growth ≤ N^{limit:g}", "case": "hat_3r fit",
-                     "measured": p, "limit": limit, "ratio": p / limit})
+    for path, fits in exponents.items():
+        p = fits.get("time_per_iteration")
+        if p is not None:
+            limit = TARGETS["time_per_iteration_exponent"]
+            rows.append({"target": f"{path} time/iteration growth ≤ N^{limit:g}", "case": f"hat_3r fit {path}",
+                         "measured": p, "limit": limit, "ratio": p / limit})
+    return rows
+
+
+def plain_path_ratios(cases: list[dict]) -> list[dict]:
+    """Every solve case against the plain path on the same problem and mesh, measured in this run."""
+    plain = {(c["problem"], c["intervals"]): c for c in cases
+             if c["kind"] == "collocation" and not c.get("skipped") and c["path"] == PLAIN_PATH}
+    rows = []
+    for case in cases:
+        reference = plain.get((case.get("problem"), case.get("intervals")))
+        if case["kind"] != "collocation" or case.get("skipped") or reference is None or case is reference:
+            continue
+        ratio = lambda key: case[key]["median"] / reference[key]["median"]  # noqa: E731
+        rows.append({"case": case["id"], "plain": reference["id"], "solve_time": ratio("solve_time_s"),
+                     "iterations": ratio("iterations"), "time_per_iteration": ratio("time_per_iteration_s"),
+                     "function_eval": ratio("function_eval_s"), "build_time": ratio("build_time_s"),
+                     "objective_rel_diff": abs(case["objective"]["median"] / reference["objective"]["median"] - 1)})
     return rows
 
 
@@ -382,33 +438,48 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     hat_cases, plan_n50 = [], None
     for n in intervals:
         problem = hat.model_copy(update={"transcription": Transcription(intervals=n)})
-        case, runs = solve_case(hat.name, problem, repeats, progress)
-        hat_cases.append(case)
-        if n == VERIFY_INTERVALS:
-            plan_n50 = (problem, runs[0]["_model"], runs[0]["_result"].trajectory)
+        for path in PATHS:
+            case, runs = solve_case(hat.name, problem, repeats, progress, path)
+            hat_cases.append(case)
+            if n == VERIFY_INTERVALS and path == PLAIN_PATH:
+                plan_n50 = (problem, runs[0]["_model"], runs[0]["_result"].trajectory)
+    compiled_cases = []
+    if not short:  # compiled code, with a fresh cache so that the first run shows the compile time
+        with tempfile.TemporaryDirectory(prefix="hatopt-bench-cache-") as cache:
+            os.environ["HATOPT_CACHE_DIR"], saved = cache, os.environ.get("HATOPT_CACHE_DIR")
+            try:
+                problem = hat.model_copy(update={"transcription": Transcription(intervals=COMPILED_INTERVALS)})
+                compiled_cases = [solve_case(hat.name, problem, repeats, progress, path)[0] for path in COMPILED_PATHS]
+            finally:
+                if saved is None:
+                    os.environ.pop("HATOPT_CACHE_DIR")
+                else:
+                    os.environ["HATOPT_CACHE_DIR"] = saved
 
     arm = _arm_2r_case(repeats, progress)
     # minimum time (duration free) on its own file's mesh; full mode only
-    extra_cases = [] if short else [solve_case("hat_3r_min_time", load_problem(hat_file.with_name(
-        "hat_3r_min_time.yaml")), repeats, progress)[0]]
+    min_time = load_problem(hat_file.with_name("hat_3r_min_time.yaml"))
+    extra_cases = [] if short else [solve_case("hat_3r_min_time", min_time, repeats, progress, path)[0]
+                                    for path in PATHS]
     verify_case = _verify_case(*plan_n50, repeats, progress) if plan_n50 else None
     cli_cases = [_cli_case(hat_file, cli_runs, plots, progress) for plots in (True, False)]
 
     exponents = _exponents(hat_cases)
-    cases = hat_cases + [arm] + extra_cases + ([verify_case] if verify_case else []) + cli_cases
+    cases = hat_cases + compiled_cases + [arm] + extra_cases + ([verify_case] if verify_case else []) + cli_cases
     results = {
-        "schema": 1,
+        "schema": 2,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "mode": "short" if short else "full",
         "repeats": repeats,
         "machine": machine_info(),
-        "solver": {"nlp": "ipopt", "linear_solver": str(hat.solver.ipopt.get("linear_solver", "mumps")),
-                   "function_eval_keys": [f"t_wall_{k}" for k in FUNCTION_EVAL_KEYS]},
+        "solver": {"plain_path": PLAIN_PATH, "paths": list(PATHS) + ([] if short else list(COMPILED_PATHS)),
+                   "ipopt_linear_solver": "mumps", "function_eval_keys": [f"t_wall_{k}" for k in FUNCTION_EVAL_KEYS]},
         "warmup": {"intervals": min(intervals), "build_time_s": warm["build_time_s"],
                    "solve_time_s": warm["solve_time_s"], "note": "first solve in the process, not counted"},
         "cases": cases,
         "fitted_exponents": exponents,
         "targets": _target_ratios(hat_cases, arm, exponents),
+        "plain_path_ratios": plain_path_ratios(cases),
         "notes": [arm["note"]] if arm.get("skipped") else [],
         "total_time_s": None,
     }
@@ -438,7 +509,7 @@ def failures(results: dict) -> list[str]:
         if case.get("skipped"):
             continue
         if case["kind"] == "collocation" and not case["success"]:
-            bad.append(f"{case['id']}: Ipopt returned {', '.join(case['statuses'])}")
+            bad.append(f"{case['id']}: the solver returned {', '.join(case['statuses'])}")
         if case["kind"] == "cli" and not case["success"]:
             bad.append(f"{case['id']}: exit codes {case['returncodes']}: {'; '.join(case['errors'])}")
     return bad
@@ -479,8 +550,8 @@ def render(results: dict, console=None) -> None:
     iter_ratio = {r["case"]: r for r in results["targets"] if "iterations" in r["target"]}
 
     table = Table(title=f"Collocation solves, {results['repeats']} per case: median (min–max), times in ms; "
-                        "f-evals + Ipopt+LS = Ipopt's t_wall_total", box=box.SIMPLE_HEAD)
-    for column in ("case", "N", "NLP build", "solve", "iter", "ms/iter", "f-evals", "Ipopt+LS", "evals",
+                        "f-evals + solver+LS = the solver's t_wall_total", box=box.SIMPLE_HEAD)
+    for column in ("case", "N", "path", "NLP build", "solve", "iter", "ms/iter", "f-evals", "solver+LS", "evals",
                    "vs target"):
         table.add_column(column, justify="left" if column in ("case", "vs target") else "right",
                          no_wrap=column not in ("NLP build", "solve", "vs target"))
@@ -488,7 +559,7 @@ def render(results: dict, console=None) -> None:
         if case["kind"] != "collocation":
             continue
         if case.get("skipped"):
-            table.add_row(case["problem"], str(case["intervals"]), *["—"] * 7, "[yellow]skipped (see note)[/]")
+            table.add_row(case["problem"], str(case["intervals"]), *["—"] * 8, "[yellow]skipped (see note)[/]")
             continue
         it = case["iterations"]
         targets = []
@@ -497,8 +568,12 @@ def render(results: dict, console=None) -> None:
         if case["id"] in iter_ratio:
             targets.append(f"iter {iter_ratio[case['id']]['ratio']:.2f}×")
         status = "" if case["success"] else " [red]" + escape(",".join(case["statuses"])) + "[/]"
+        if "first_run" in case:
+            first = case["first_run"]
+            targets.append(f"first run: build {first['build_time_s']:.1f} s"
+                           + (" (compiled)" if first["compiled_now"] else "") + (" " + first["note"] if first["note"] else ""))
         table.add_row(
-            case["problem"] + status, str(case["intervals"]), _spread_ms(case["build_time_s"]),
+            case["problem"] + status, str(case["intervals"]), case["path"], _spread_ms(case["build_time_s"]),
             _spread_ms(case["solve_time_s"]),
             f"{it['median']:g}" if it["min"] == it["max"] else f"{it['median']:g} ({it['min']:g}–{it['max']:g})",
             f"{1e3 * case['time_per_iteration_s']['median']:.2f}",
@@ -517,7 +592,7 @@ def render(results: dict, console=None) -> None:
     parts.add_column("case", no_wrap=True)
     for k in keys:
         parts.add_column(k.removeprefix("nlp_"), justify="right", no_wrap=True)
-    parts.add_column("Ipopt+LS", justify="right", no_wrap=True)
+    parts.add_column("solver+LS", justify="right", no_wrap=True)
     parts.add_column("t_wall_total", justify="right", no_wrap=True)
     for case in results["cases"]:
         if case["kind"] != "collocation" or case.get("skipped"):
@@ -548,19 +623,27 @@ def render(results: dict, console=None) -> None:
                   f"{_ms(w['solve_time_s'])}")
     console.print(other)
 
-    e = results["fitted_exponents"]
+    ratios = Table(title="Against the plain path (Ipopt, interpreted SX functions) on the same problem and mesh, "
+                         "this run: ratio of medians (< 1 is faster)", box=box.SIMPLE_HEAD)
+    for column in ("case", "solve", "iterations", "time/iter", "f-evals", "NLP build", "optimum rel. diff"):
+        ratios.add_column(column, justify="left" if column == "case" else "right", no_wrap=True)
+    for r in results["plain_path_ratios"]:
+        ratios.add_row(r["case"], f"{r['solve_time']:.2f}", f"{r['iterations']:.2f}", f"{r['time_per_iteration']:.2f}",
+                       f"{r['function_eval']:.2f}", f"{r['build_time']:.2f}", f"{r['objective_rel_diff']:.1e}")
+    console.print(ratios)
 
     def fmt(p):
         return "—" if p is None else f"{p:.2f}"
 
-    console.print(f"Fitted exponents over N = {e['intervals']} (time ∝ N^p): time/iteration p = "
-                  f"{fmt(e['time_per_iteration'])}, solve time p = {fmt(e['solve_time'])}, NLP build p = "
-                  f"{fmt(e['build_time'])}; per iteration: function evaluations p = "
-                  f"{fmt(e['function_eval_per_iteration'])}, Ipopt + linear solver p = "
-                  f"{fmt(e['ipopt_per_iteration'])}", soft_wrap=True)
-    if e["local_time_per_iteration"]:
-        console.print("  local time/iteration exponents: " + ", ".join(
-            f"{x['from']}→{x['to']}: {fmt(x['time_per_iteration'])}" for x in e["local_time_per_iteration"]))
+    for path, e in results["fitted_exponents"].items():
+        console.print(f"Fitted exponents, {path}, over N = {e['intervals']} (time ∝ N^p): time/iteration p = "
+                      f"{fmt(e['time_per_iteration'])}, solve time p = {fmt(e['solve_time'])}, NLP build p = "
+                      f"{fmt(e['build_time'])}; per iteration: function evaluations p = "
+                      f"{fmt(e['function_eval_per_iteration'])}, solver + linear algebra p = "
+                      f"{fmt(e['ipopt_per_iteration'])}", soft_wrap=True)
+        if e["local_time_per_iteration"]:
+            console.print("  local time/iteration exponents: " + ", ".join(
+                f"{x['from']}→{x['to']}: {fmt(x['time_per_iteration'])}" for x in e["local_time_per_iteration"]))
     console.print("Targets (issue, for context; ratio = measured / target, ≤ 1 meets it):")
     for r in results["targets"]:
         mark = "[green]meets[/]" if r["ratio"] <= 1 else "[red]misses[/]"
