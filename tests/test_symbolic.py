@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hatopt.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, tutorial_arm
+from hatopt.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, loaded_arm, tutorial_arm
 from hatopt.symbolic import SymbolicModel
 
 N_STATES = 100
@@ -82,6 +82,12 @@ MODELS = {
     "talos_arm": lambda: erd.load("talos_arm").model,
     "ur5": lambda: erd.load("ur5").model,
     "panda": lambda: erd.load("panda").model,
+    # the arms hatopt plans for in 3-D: cut out of humanoids, with a hat at the hand
+    "talos_left_arm_hat": lambda: loaded_arm("talos", [f"arm_left_{i}_joint" for i in range(1, 8)],
+                                             "gripper_left_base_link", Payload(0.3, (0.1, -0.05, 0.0), np.diag([1e-3] * 3))),
+    "g1_left_arm": lambda: loaded_arm("g1", ["left_shoulder_pitch_joint", "left_shoulder_roll_joint",
+                                             "left_shoulder_yaw_joint", "left_elbow_joint", "left_wrist_roll_joint",
+                                             "left_wrist_pitch_joint", "left_wrist_yaw_joint"], "left_rubber_hand"),
 }
 
 

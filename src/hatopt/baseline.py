@@ -1,4 +1,4 @@
-"""The tutorial's method: closed-form IK of the goal, then a quintic rest-to-rest motion.
+"""The tutorial's method: IK of the goal (closed form for planar arms), then a quintic rest-to-rest motion.
 
 The quintic 10s^3 - 15s^4 + 6s^5 (s = t / T) starts and ends with zero velocity and
 acceleration in every joint; torques follow by inverse dynamics. It ignores the torque
@@ -14,6 +14,8 @@ import pinocchio as pin
 
 from .ik import IKSolution, planar_ik, select_branch
 from .problem import Problem
+from .robots import is_planar_z
+from .spatial_ik import spatial_ik
 from .trajectory import QuinticTrajectory
 
 
@@ -25,14 +27,29 @@ class BaselinePlan:
 
 
 def controls_orientation(model: pin.Model) -> bool:
-    """A planar arm sets the gripper's angle as well as its position only with three or more joints."""
-    return model.nv >= 3
+    """A planar arm sets the gripper's angle as well as its position only with three or more
+    joints; an arm in 3-D needs six or more to set a full orientation."""
+    return model.nv >= (3 if is_planar_z(model) else 6)
+
+
+def goal_pose(problem: Problem, model: pin.Model) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The goal as (position, rotation, whether the orientation is imposed). Planar goals
+    have an (x, y) position and a rotation about z; spatial goals a 3-D position and rotation."""
+    if problem.spatial:
+        return np.asarray(problem.goal.position_m, float), problem.goal_rotation, controls_orientation(model)
+    return (np.asarray(problem.goal.position_m, float), pin.utils.rotate("z", problem.goal_angle_rad),
+            controls_orientation(model))
 
 
 def goal_configurations(problem: Problem, model: pin.Model) -> tuple[IKSolution, list[IKSolution]]:
-    """Every IK branch of the goal within the joint limits, and the one the problem's rule picks."""
-    angle = problem.goal_angle_rad if controls_orientation(model) else None
-    solutions = planar_ik(model, problem.goal.position_m, angle, frame=problem.goal.frame)
+    """Every IK solution of the goal within the joint limits, and the one the problem's rule picks:
+    closed form for planar arms, numerical (several starts) for arms in 3-D."""
+    if problem.spatial:
+        position, rotation, oriented = goal_pose(problem, model)
+        solutions = spatial_ik(model, problem.goal.frame, position, rotation if oriented else None, problem.q_start)
+    else:
+        angle = problem.goal_angle_rad if controls_orientation(model) else None
+        solutions = planar_ik(model, problem.goal.position_m, angle, frame=problem.goal.frame)
     chosen = select_branch(solutions, problem.q_start, rule=problem.goal.ik_branch)
     return chosen, solutions
 

@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from .baseline import controls_orientation
+from .baseline import goal_pose
 from .problem import Problem
 from .robots import is_planar_z
 from .solvers import solve_nlp
@@ -65,16 +65,18 @@ class CollocationResult:
     compiled: dict | None = None  # the compiled-code record when solver.compile is set
 
 
-def pose_error(model: pin.Model, sym: SymbolicModel, frame: str, q, position, angle):
-    """Final-pose residual: position in the plane and sin of the angle error about z (planar arms)."""
-    if not is_planar_z(model):
-        raise NotImplementedError("goal poses are planar for now: the arm must turn about z")
-    p, rotation = sym.frame_placement(frame)(q)
-    c, s = np.cos(angle), np.sin(angle)
-    # z component of the vee of the skew part of R_goal^T R: sin(theta - angle) for planar rotations
-    sin_error = c * rotation[1, 0] - s * rotation[0, 0]
-    position_error = [p[0] - position[0], p[1] - position[1]]
-    return ca.vertcat(*position_error, sin_error) if controls_orientation(model) else ca.vertcat(*position_error)
+def pose_error(sym: SymbolicModel, frame: str, q, position, rotation, oriented: bool, planar: bool):
+    """Final-pose residual: the position's components, and the orientation's when it is imposed:
+    for planar arms sin of the angle error about z, in 3-D the vee of the skew part of
+    R_goal^T R (sin of the angle times the axis; zero at the goal, warm-started next to it)."""
+    p, R = sym.frame_placement(frame)(q)
+    position = np.asarray(position, float)
+    rows = [p[i] - position[i] for i in range(position.size)]
+    if oriented:
+        error = ca.DM(rotation).T @ R
+        skew = [(error[2, 1] - error[1, 2]) / 2, (error[0, 2] - error[2, 0]) / 2, (error[1, 0] - error[0, 1]) / 2]
+        rows += skew[2:] if planar else skew
+    return ca.vertcat(*rows)
 
 
 @dataclass
@@ -155,8 +157,9 @@ class Transcription:
             self._gap_closing_block()
         self._dynamics_blocks()
         self._limit_blocks()
-        pose = pose_error(model, self.sym, problem.goal.frame, self.Q[:, -1], problem.goal.position_m,
-                          problem.goal_angle_rad)
+        position, rotation, oriented = goal_pose(problem, model)
+        pose = pose_error(self.sym, problem.goal.frame, self.Q[:, -1], position, rotation, oriented,
+                          is_planar_z(model))
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
                                   "(m, or sin of the angle error)", "node", np.array([self.nodes - 1])))
         if path_constraints is not None:
@@ -400,7 +403,7 @@ class Transcription:
 
     def _component_name(self, block, row):
         if block.name == "final pose":
-            return ("x", "y", "orientation")[row]
+            return (("x", "y", "orientation") if block.size <= 3 else ("x", "y", "z", "rx", "ry", "rz"))[row]
         return self.path_constraint_names[row]
 
     def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:

@@ -534,7 +534,7 @@ def plot_torques(problem, path: Path, trajectories: dict) -> Path:
         handles.append(Patch(facecolor="none", edgecolor="none", label="no planner exceeds a limit"))
     axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, borderaxespad=0)
     fig.suptitle(f"{_title(problem)}: joint torques")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))  # keep the title clear of joint 1's
     return _save(fig, path)
 
 
@@ -716,10 +716,44 @@ def animate(problem, model, path: Path, trajectories: dict, fps: int = GIF_FPS, 
 # ---------------------------------------------------------------------------- entry
 
 
+def plot_path_3d(problem, model, path: Path, trajectories: dict) -> Path:
+    """The gripper's path in 3-D for each planner, with the start, the goal and the arm's base."""
+    from mpl_toolkits.mplot3d import Axes3D  # noqa: F401 - registers the 3-D projection
+
+    data = model.createData()
+    frame = model.getFrameId(problem.goal.frame)
+    fig = plt.figure(figsize=(7.5, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    colors, styles = planner_colors(trajectories), _planner_styles(trajectories)
+    for name, traj in trajectories.items():
+        points = []
+        for q in traj.sample(np.linspace(0.0, traj.duration, 200) + traj.knots[0])["q"]:
+            pin.framesForwardKinematics(model, data, q)
+            points.append(data.oMf[frame].translation.copy())
+        points = np.array(points)
+        ax.plot(*points.T, color=colors[name], linestyle=styles[name], lw=2, label=f"{name}: {problem.goal.frame} path")
+    pin.framesForwardKinematics(model, data, problem.q_start)
+    ax.scatter(*data.oMf[frame].translation, color="black", s=40, label="start")
+    ax.scatter(*np.asarray(problem.goal.position_m, float), color="tab:red", marker="*", s=160, label="goal")
+    base = data.oMi[1].translation
+    ax.scatter(*base, color="tab:gray", marker="s", s=40, label=f"first joint ({model.names[1]})")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m, up)")
+    ax.set_title(f"{_title(problem)}: {problem.goal.frame} path, {model.nv}-joint arm of {problem.robot.name}")
+    ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
 def plot_solution(problem, model, folder: Path, trajectories: dict, ik_solutions, gif: bool = True) -> list[Path]:
-    """Write workspace.png, joints.png, torques.png, snapshots.png (and animation.gif) to ``folder``."""
+    """Write workspace.png, joints.png, torques.png, snapshots.png (and animation.gif) to ``folder``;
+    for an arm in 3-D, joints.png, torques.png and path3d.png (the planar figures do not apply)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    if problem.spatial:
+        return [plot_joints(problem, folder / "joints.png", trajectories),
+                plot_torques(problem, folder / "torques.png", trajectories),
+                plot_path_3d(problem, model, folder / "path3d.png", trajectories)]
     files = [
         plot_workspace(problem, model, folder / "workspace.png", ik_solutions),
         plot_joints(problem, folder / "joints.png", trajectories),

@@ -49,6 +49,7 @@ message and never a traceback, a hang or unbounded memory:
 
 from __future__ import annotations
 
+import contextvars
 import datetime
 import difflib
 import math
@@ -68,7 +69,7 @@ from pydantic import (
 )
 
 from .geometry import Scene
-from .robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, planar_arm
+from .robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
 from .schema import (  # noqa: F401 - re-exported: the schema's building blocks
     Duration,
     Finite,
@@ -145,6 +146,33 @@ class Goal(Strict):
     position_m: tuple[Finite, Finite]
     orientation_deg: Finite
     ik_branch: Literal["closest", "elbow-up", "elbow-down"] = "closest"
+
+
+class LoadedArm(Strict):
+    """An arm cut out of a robot of ``example-robot-data`` (a humanoid's arm, a manipulator).
+
+    ``joints`` move; every other joint, the floating base included, stays at the robot's
+    reference configuration. Limits are the URDF's; the world frame is the robot's, z up.
+    """
+
+    type: Literal["example-robot-data"]
+    name: str  # as for example_robot_data.load, e.g. talos, g1, panda
+    joints: list[str] = Field(min_length=1, max_length=MAX_LINKS)
+    tip_frame: str  # the frame holding the hat (it gets the name "gripper")
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+
+class SpatialGoal(Strict):
+    """The gripper's pose at the end, at rest, in the world frame: position and roll-pitch-yaw
+    (rotation R = Rz(yaw) Ry(pitch) Rx(roll), as ``pinocchio.rpy.rpyToMatrix``)."""
+
+    frame: Literal["gripper", "hat"] = "gripper"
+    position_m: tuple[Finite, Finite, Finite]
+    rpy_deg: tuple[Finite, Finite, Finite]
+    ik_branch: Literal["closest"] = "closest"  # numerical IK: the solution nearest the start
 
 
 class Transcription(Strict):
@@ -345,6 +373,11 @@ class Problem(Strict):
     def goal_angle_rad(self) -> float:
         return math.radians(self.goal.orientation_deg)
 
+    @property
+    def spatial(self) -> bool:
+        """Whether the arm moves in 3-D (a loaded robot) rather than in a plane."""
+        return False
+
     def build_model(self):
         """The problem's arm, hat and limits as one ``pinocchio.Model`` (see ``robots.planar_arm``)."""
         hat = self.hat
@@ -366,6 +399,95 @@ class Problem(Strict):
             name=self.name or "problem",
         )
 
+
+class SpatialProblem(Problem):
+    """A problem for an arm cut out of an example-robot-data robot, with a 3-D goal pose.
+
+    Chosen when the file says ``robot: {type: example-robot-data, ...}``. Limits come from
+    the URDF (so there is no ``robot.joint_limits``); obstacles (``scene``) are planar-only
+    for now and refused here.
+    """
+
+    robot: LoadedArm
+    goal: SpatialGoal
+    hat: Hat | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        robot = self.robot
+        issues = []
+        try:
+            movable = example_robot_joints(robot.name)
+        except Exception as exc:  # noqa: BLE001 - an unknown name; the loader's message lists the robots
+            raise _Issues([_Issue(("robot", "name"), _one_line(str(exc))[:300])]) from None
+        for i, joint in enumerate(robot.joints):
+            if joint not in movable:
+                hint = _closest(joint, movable)
+                issues.append(_Issue(("robot", "joints", i), f"{robot.name} has no joint {joint!r}"
+                                     + (f"; did you mean {hint!r}?" if hint else "")))
+        if len(set(robot.joints)) != len(robot.joints):
+            issues.append(_Issue(("robot", "joints"), "lists a joint twice"))
+        if len(self.start.q_deg) != robot.n_joints:
+            issues.append(_Issue(("start", "q_deg"), f"has {len(self.start.q_deg)} values but the arm has "
+                                                     f"{robot.n_joints} joints", see=(("robot", "joints"),),
+                                 line_last=True))
+        if self.scene is not None:
+            issues.append(_Issue(("scene",), "obstacles are supported for planar arms only (for now)"))
+        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
+            issues.append(_Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
+                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+        if issues:
+            raise _Issues(issues)
+        try:
+            model = self.build_model()
+        except ValueError as exc:
+            raise _Issues([_Issue(("robot", "tip_frame"), str(exc))]) from None
+        q0 = self.q_start
+        for i in range(robot.n_joints):
+            low, high = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            if not low - 1e-9 <= q0[i] <= high + 1e-9:
+                issues.append(_Issue(("start", "q_deg", i), f"joint {robot.joints[i]} starts at "
+                                     f"{math.degrees(q0[i]):g} deg, outside its URDF limits "
+                                     f"[{math.degrees(low):.4g}, {math.degrees(high):.4g}] deg"))
+        if issues:
+            raise _Issues(issues)
+        return self
+
+    @property
+    def spatial(self) -> bool:
+        return True
+
+    @property
+    def goal_rotation(self) -> np.ndarray:
+        import pinocchio as pin
+
+        return pin.rpy.rpyToMatrix(*np.radians(self.goal.rpy_deg))
+
+    def build_model(self):
+        """The arm cut out of the robot, with the hat at the tip frame (see ``robots.loaded_arm``)."""
+        hat = self.hat
+        payload = Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2)) if hat is not None and hat.mass_kg > 0 \
+            else None
+        return loaded_arm(self.robot.name, self.robot.joints, self.robot.tip_frame, payload)
+
+    def _urdf_limit(self, name: str) -> np.ndarray:
+        return np.asarray(getattr(self.build_model(), name), float)
+
+    # the URDF's limits, as the planar problem's properties of the same names give the file's
+    lower_rad = property(lambda self: self._urdf_limit("lowerPositionLimit"))
+    upper_rad = property(lambda self: self._urdf_limit("upperPositionLimit"))
+    velocity_limit = property(lambda self: self._urdf_limit("velocityLimit"))
+    torque_limit = property(lambda self: self._urdf_limit("effortLimit"))
+
+
+# the schema being validated (Problem or SpatialProblem), for the error messages' field lookups
+_ROOT: contextvars.ContextVar = contextvars.ContextVar("schema_root", default=Problem)
+
+
+def _root_for(data: dict) -> type[Problem]:
+    """SpatialProblem when the file's robot is loaded from example-robot-data, else Problem."""
+    robot = data.get("robot")
+    return SpatialProblem if isinstance(robot, dict) and robot.get("type") == "example-robot-data" else Problem
 
 # ---------------------------------------------------------------------------------------
 # Reading YAML defensively
@@ -687,7 +809,7 @@ def _type_hint(value: Any) -> str:
 def _sections() -> dict[str, list[str]]:
     """Every field name of the schema -> the dotted sections it belongs to, for "belongs under" hints."""
     found: dict[str, list[str]] = {}
-    todo: list[tuple[str, type[BaseModel]]] = [("", Problem)]
+    todo: list[tuple[str, type[BaseModel]]] = [("", _ROOT.get())]
     while todo:
         prefix, model = todo.pop()
         for name, info in model.model_fields.items():
@@ -705,7 +827,7 @@ def _submodel(annotation) -> type[BaseModel] | None:
 
 def _allowed_keys(loc: tuple) -> list[str]:
     """Field names valid at a location of the schema, for "did you mean" suggestions."""
-    model: type[BaseModel] | None = Problem
+    model: type[BaseModel] | None = _ROOT.get()
     for part in loc[:-1]:
         if model is None or not isinstance(part, str) or part not in model.model_fields:
             return []
@@ -808,7 +930,7 @@ def _clean_loc(loc) -> tuple:
 
 def _annotation(loc: tuple):
     """The schema's annotation at a field location (through nested sections), or None."""
-    model: type[BaseModel] | None = Problem
+    model: type[BaseModel] | None = _ROOT.get()
     annotation = None
     for part in loc:
         if model is None or not isinstance(part, str) or part not in model.model_fields:
@@ -900,8 +1022,10 @@ def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
         if not isinstance(data, dict):
             raise ProblemError(f"the top level must be a mapping of keys (robot:, start:, goal:, ...), "
                                f"not {_toplevel_kind(data)}")
+        root = _root_for(data)
+        token = _ROOT.set(root)
         try:
-            problem = Problem.model_validate(data)
+            problem = root.model_validate(data)
         except ValidationError as exc:
             try:
                 details = _joined(_describe_all(exc.errors(), where))
@@ -909,6 +1033,8 @@ def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
                 details = _joined([f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()])
                 details += f" (message formatting failed: {type(bug).__name__})"
             raise ProblemError(details) from None
+        finally:
+            _ROOT.reset(token)
     except ProblemError as exc:
         raise ProblemError(_one_line(f"{source}: {exc}")) from None
     except RecursionError:

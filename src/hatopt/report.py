@@ -37,11 +37,7 @@ def build_report(problem, source: str, planners: dict, extra: dict | None = None
         "hatopt_version": __version__,
         "duration_s": problem.duration_s,
         "transcription": problem.transcription.model_dump(),
-        "goal": {
-            "frame": problem.goal.frame,
-            "position_m": list(problem.goal.position_m),
-            "orientation_deg": problem.goal.orientation_deg,
-        },
+        "goal": problem.goal.model_dump(mode="json"),
         "planners": planners,
     }
     report.update(extra or {})

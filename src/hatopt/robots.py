@@ -18,6 +18,7 @@ Defaults for what the tutorial does not give (it gives only the link lengths):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -160,3 +161,47 @@ def is_planar_z(model: pin.Model) -> bool:
         if abs(placement.translation[2]) > 1e-12 or not np.allclose(placement.rotation[:, 2], [0, 0, 1]):
             return False
     return True
+
+
+@functools.lru_cache(maxsize=8)
+def _example_robot(name: str):
+    """``example_robot_data.load(name)``, once per process (loading a humanoid takes ~1 s)."""
+    import example_robot_data
+
+    return example_robot_data.load(name)
+
+
+def example_robot_joints(name: str) -> list[str]:
+    """The movable joints of an example-robot-data robot, in model order (no root joint)."""
+    model = _example_robot(name).model
+    return [model.names[j] for j in range(1, model.njoints) if model.joints[j].shortname() != "JointModelFreeFlyer"]
+
+
+def loaded_arm(name: str, joints: Sequence[str], tip_frame: str, payload: Payload | None = None) -> pin.Model:
+    """An arm cut out of an example-robot-data robot: ``joints`` move, every other joint
+    (the floating base too) is locked at the robot's reference configuration ``q0``.
+
+    The URDF's position, velocity and effort limits are kept. A ``gripper`` frame is added at
+    ``tip_frame`` (and the payload, when given, is attached there with a ``hat`` frame), so
+    that goals name the same frames as for planar arms. Raises ``ValueError`` naming an unknown
+    joint or frame, with the names that exist.
+    """
+    robot = _example_robot(name)
+    full = robot.model
+    movable = example_robot_joints(name)
+    unknown = [j for j in joints if j not in movable]
+    if unknown:
+        raise ValueError(f"{name} has no movable joint {unknown[0]!r}; its joints are {', '.join(movable)}")
+    if not full.existFrame(tip_frame):
+        raise ValueError(f"{name} has no frame {tip_frame!r}")
+    locked = [j for j in range(1, full.njoints) if full.names[j] not in joints]
+    model = pin.buildReducedModel(full, locked, robot.q0)
+    if model.nq != model.nv:
+        raise ValueError(f"the joints kept from {name} must be 1-DOF revolute or prismatic joints")
+    model.name = f"{name}_arm"
+    tip = model.frames[model.getFrameId(tip_frame)]
+    model.addFrame(pin.Frame(GRIPPER_FRAME, tip.parentJoint, tip.placement, pin.FrameType.OP_FRAME))
+    if payload is not None:
+        model.appendBodyToJoint(tip.parentJoint, payload.spatial_inertia(), tip.placement)
+        model.addFrame(pin.Frame(PAYLOAD_FRAME, tip.parentJoint, tip.placement, pin.FrameType.BODY))
+    return model

@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .baseline import controls_orientation
+from .baseline import goal_pose
 from .problem import Problem
 from .trajectory import Trajectory
 
@@ -136,14 +136,14 @@ def residual_estimate(model: pin.Model, trajectory: Trajectory) -> np.ndarray:
     return estimate
 
 
-def gripper_pose_error(model: pin.Model, frame: str, q, position, angle) -> tuple[float, float]:
-    """Position error (m) in the plane and orientation error (rad) of ``frame`` at ``q``."""
+def gripper_pose_error(model: pin.Model, frame: str, q, position, rotation) -> tuple[float, float]:
+    """Position error (m; over the goal's 2 or 3 coordinates) and orientation error (rad) of ``frame`` at ``q``."""
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.asarray(q, float))
     placement = data.oMf[model.getFrameId(frame)]
-    goal_rotation = pin.utils.rotate("z", angle)
-    position_error = float(np.linalg.norm(placement.translation[:2] - np.asarray(position, float)))
-    orientation_error = float(np.linalg.norm(pin.log3(goal_rotation.T @ placement.rotation)))
+    position = np.asarray(position, float)
+    position_error = float(np.linalg.norm(placement.translation[: position.size] - position))
+    orientation_error = float(np.linalg.norm(pin.log3(rotation.T @ placement.rotation)))
     return position_error, orientation_error
 
 
@@ -202,12 +202,11 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
             violations.append(f"{name} is {worst:.3g} rad/s, not at rest")
 
     goal = problem.goal
-    position_error, orientation_error = gripper_pose_error(
-        model, goal.frame, end["q"][0], goal.position_m, problem.goal_angle_rad
-    )
+    position, rotation, oriented = goal_pose(problem, model)
+    position_error, orientation_error = gripper_pose_error(model, goal.frame, end["q"][0], position, rotation)
     if position_error > settings.position_tol_m:
         violations.append(f"final pose: gripper is {position_error:.3g} m from the goal position")
-    if orientation_error > settings.orientation_tol_rad and controls_orientation(model):
+    if orientation_error > settings.orientation_tol_rad and oriented:
         violations.append(f"final pose: gripper orientation is off by {orientation_error:.3g} rad")
 
     gaps_q, gaps_v = interval_defects(model, trajectory, settings.rk4_step_s)
@@ -221,7 +220,7 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
 
     residuals = residual_estimate(model, trajectory)
     q_sim, _ = open_loop(model, trajectory, settings.rk4_step_s)
-    resim_error, _ = gripper_pose_error(model, goal.frame, q_sim, goal.position_m, problem.goal_angle_rad)
+    resim_error, _ = gripper_pose_error(model, goal.frame, q_sim, position, rotation)
 
     return Verdict(
         feasible=not violations,

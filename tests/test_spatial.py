@@ -1,0 +1,104 @@
+"""Arms in 3-D: a 7-joint arm cut out of Talos places a hat above its own head.
+
+The whole pipeline runs as for the planar arms (numerical IK + quintic baseline, collocation,
+independent verification, report and plots), and the results are checked against
+references that do not share its code: forward kinematics of the full Talos model (every
+other joint at its reference pose) for the final pose, pin.rnea for the torques, and the
+verifier's per-interval re-integration with pin.aba for the dynamics.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import ROOT, run_cli, solved
+from hatopt.problem import ProblemError, load_problem, parse_problem
+from hatopt.robots import _example_robot
+
+TALOS = ROOT / "problems" / "talos_hat.yaml"
+
+
+@pytest.fixture(scope="module")
+def talos():
+    return solved(TALOS)
+
+
+def test_the_optimum_is_feasible_and_the_quintic_is_not(talos):
+    assert talos.result.success and talos.verdict.feasible, talos.verdict.violations
+    assert not talos.baseline_verdict.feasible
+    assert any(v.startswith("torque joint 2 exceeds") for v in talos.baseline_verdict.violations)
+    assert talos.verdict.effort < 0.2 * talos.baseline_verdict.effort  # 108 vs 877 N²m²s
+
+
+def test_final_pose_measured_on_the_full_robot(talos):
+    """Put the plan's final joint angles into the full Talos model (not the cut-out arm)."""
+    robot = _example_robot("talos")
+    full, q = robot.model, robot.q0.copy()
+    for name, value in zip(talos.problem.robot.joints, talos.result.trajectory.sample([talos.result.duration_s])["q"][0]):
+        q[full.idx_qs[full.getJointId(name)]] = value
+    data = full.createData()
+    pin.framesForwardKinematics(full, data, q)
+    placement = data.oMf[full.getFrameId("gripper_left_base_link")]
+    assert np.allclose(placement.translation, talos.problem.goal.position_m, atol=1e-6)
+    assert np.linalg.norm(pin.log3(talos.problem.goal_rotation.T @ placement.rotation)) < 1e-6
+    # the goal as written: the gripper's y axis straight down, its x axis (along the brim) horizontal
+    assert np.allclose(placement.rotation[:, 1], [0, 0, -1], atol=1e-6) and abs(placement.rotation[2, 0]) < 1e-6
+
+
+def test_torques_are_inverse_dynamics_of_the_motion(talos):
+    model = talos.model
+    data = model.createData()
+    trajectory = talos.result.trajectory
+    samples = trajectory.sample(trajectory.knots)
+    for q, v, a, tau in zip(samples["q"], samples["v"], samples["a"], samples["tau"]):
+        assert np.allclose(pin.rnea(model, data, q, v, a), tau, atol=1e-8)
+    assert np.all(np.abs(samples["tau"]) <= model.effortLimit * (1 + 1e-6))
+
+
+def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
+    result = run_cli("solve", TALOS, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr  # the optimum is feasible (the baseline is not)
+    folder = tmp_path / "talos_hat"
+    assert sorted(p.name for p in folder.glob("*.png")) == ["joints.png", "path3d.png", "torques.png"]
+    report = json.loads((folder / "report.json").read_text())
+    assert report["goal"]["rpy_deg"] == [-90.0, 0.0, -56.0]
+    assert report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]
+
+
+@pytest.mark.parametrize("change,message", [
+    (("arm_left_7_joint]", "arm_left_7_jont]"), "robot.joints.6 (line 18): talos has no joint 'arm_left_7_jont'; "
+                                                "did you mean 'arm_left_7_joint'?"),
+    (("tip_frame: gripper_left_base_link", "tip_frame: left_hand"), "robot.tip_frame (line 19): talos has no frame "
+                                                                    "'left_hand'"),
+    (("q_deg: [14.8, 9.9, 0.0, -30.1, 0.0, 0.0, 5.7]", "q_deg: [14.8, 9.9, 0.0, -30.1, 0.0, 0.0]"),
+     "start.q_deg: has 6 values but the arm has 7 joints"),
+    (("q_deg: [14.8, 9.9,", "q_deg: [94.8, 9.9,"), "start.q_deg.0 (line 27): joint arm_left_1_joint starts at 94.8 "
+                                                   "deg, outside its URDF limits [-90, 30] deg"),
+    (("rpy_deg: [-90, 0, -56]", "rpy_deg: [-90, 0]"), "goal.rpy_deg (line 31): has 2 values; expected 3"),
+    (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 34): obstacles are supported for planar "
+                                                                     "arms only"),
+])
+def test_bad_spatial_files_name_the_field(change, message):
+    text = TALOS.read_text()
+    assert change[0] in text
+    with pytest.raises(ProblemError) as caught:
+        parse_problem(text.replace(*change), "talos.yaml")
+    assert message in str(caught.value), str(caught.value)
+
+
+def test_an_unreachable_spatial_goal_is_reported_before_any_solver(tmp_path):
+    path = tmp_path / "far.yaml"
+    path.write_text(TALOS.read_text().replace("position_m: [0.0, 0.04, 1.73]", "position_m: [0.0, 0.04, 3.0]"))
+    result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    report = json.loads((tmp_path / "out" / "talos_hat" / "report.json").read_text())
+    assert report["impossible"] and "not reached by frame 'gripper'" in report["reasons"][0]
+
+
+def test_the_shipped_spatial_problem_loads_as_one():
+    problem = load_problem(TALOS)
+    assert problem.spatial and problem.robot.n_joints == 7
