@@ -45,6 +45,10 @@ def test_short_benchmark_writes_every_case_with_positive_figures(tmp_path):
     else:
         assert _positive(arm["solve_time_s"]) and arm["iterations"]["min"] > 0
 
+    (talos,) = [c for c in by_kind["collocation"] if c["problem"] == "talos_hat"]
+    assert talos["joints"] == 7 and talos["intervals"] == 50 and talos["success"], talos["statuses"]
+    assert any(t["target"].startswith("7-joint arm N=50") for t in results["targets"])
+
     (verify_case,) = by_kind["verify"]
     assert verify_case["intervals"] == 50 and _positive(verify_case["time_s"])
     assert {c["plots"] for c in by_kind["cli"]} == {True, False}

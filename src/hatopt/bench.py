@@ -1,32 +1,41 @@
-"""The benchmark: where the time of a solve goes, and how it grows with the number of intervals.
+"""The benchmark: where the time of a solve goes, how it grows with N, and what each fast path buys.
+
+Every solve case runs along one or more *paths*: ``ipopt`` — the plain path and the
+reference: Ipopt on the plain layout, CasADi's interpreted SX functions, hatopt's default
+options; ``fatrop`` — the same NLP in the stagewise layout, solved by Fatrop; and (full mode,
+N = 50) ``ipopt+compiled`` / ``fatrop+compiled`` — the NLP's functions generated as C,
+compiled once (the first run, reported separately, with a fresh cache) and loaded from the
+cache for the timed runs. Each path is printed as a ratio to the plain path measured in the
+same run (absolute times drift between machines), with the optimum's relative difference.
 
 Cases (each timed over ``repeats`` runs; the median and the spread are reported):
 
-* **hat_3r** at N = 25, 50, 100, 200, 400 intervals (short mode: 25 and 50), solved as
-  :func:`hatopt.pipeline.solve_problem` does it — model, :func:`~hatopt.baseline.plan_baseline`,
-  :func:`~hatopt.collocation.transcribe_and_solve` — without plots or verification in the timed
-  part. Per solve: NLP build time, solve time, Ipopt iterations, time per iteration, and the
-  split of Ipopt's wall time (``t_wall_total`` of ``solver.stats()``, recorded because the
-  solver is created with ``record_time``) between CasADi function evaluations (the sum of the
-  ``t_wall_nlp_*`` entries: f, g, grad_f, jac_g, hess_l, grad) and the rest, "Ipopt + linear
-  solver" (the interior-point iteration itself, MUMPS factorisations included).
-* **arm_2r** at N = 50, a 2-link arm built in code; skipped with a note when the pipeline
-  cannot plan a 2-joint arm (see :func:`_arm_2r_case`).
+* **hat_3r** (the 3R arm) at N = 25, 50, 100, 200, 400 intervals (short mode: 25 and 50),
+  solved as :func:`hatopt.pipeline.solve_problem` does it — model, baseline,
+  :func:`~hatopt.collocation.transcribe_and_solve` — without plots or verification in the
+  timed part. Per solve: NLP build time, solve time, iterations, time per iteration, and the
+  split of the solver's wall time (``t_wall_total`` of ``solver.stats()``, recorded because
+  the solver is created with ``record_time``) between CasADi function evaluations (the sum
+  of the ``t_wall_nlp_*`` entries: f, g, grad_f, jac_g, hess_l, grad) and the rest, "solver +
+  linear algebra" (Ipopt's iteration with MUMPS, or Fatrop's Riccati recursion).
+* **arm_2r** at N = 50, a 2-link arm built in code.
+* **talos_hat** at N = 50: the 7-joint left arm cut out of Talos (``problems/talos_hat.yaml``;
+  short mode: the plain path only).
 * **hat_3r_min_time** (full mode): minimum-time placement, ``duration_s: free``, on its file's
   mesh, warm-started from the shortest feasible time-scaled quintic.
 * **cli**: ``python -m hatopt solve problems/hat_3r.yaml --out TMP`` as a subprocess, cold
   start, with plots (and once more with ``--no-plots`` to show what the plots cost).
 * **verify** of the N = 50 plan (Python RK4 over ``pin.aba``).
 
-Then least-squares fits on log-log over the hat cases give the exponents p of
+Then least-squares fits on log-log over the hat cases, per path, give the exponents p of
 time-per-iteration ∝ N^p and solve time ∝ N^p (and of the build time and of both parts of
 the split). The figures are compared with the issue's targets as ratios (≤ 1 meets it);
 nothing here asserts on a timing.
 
 Results are printed as tables and written atomically to ``results/bench.json``.
-``python benchmarks/bench.py [--short] [--repeats K] [--out PATH]``; exit code 0 when every
-timed run succeeded, 1 when a solve did not converge or a CLI run failed (the JSON and the
-tables say which), 2 for bad arguments.
+``hatopt bench [--short] [--repeats K] [--out PATH]``; exit code 0 when every timed run
+succeeded, 1 when a solve did not converge or a CLI run failed (the JSON and the tables say
+which), 2 for bad arguments.
 """
 
 from __future__ import annotations
@@ -69,7 +78,10 @@ TARGETS = {
     "fatrop_solve_time_s_N400": 0.250,
     "iterations": 45,
     "time_per_iteration_exponent": 1.1,
+    "arm_7dof_solve_time_s_N50": 1.0,
 }
+ARM_7DOF_FILE = Path("problems") / "talos_hat.yaml"
+ARM_7DOF_INTERVALS = 50
 PLAIN_PATH = "ipopt"  # SX functions, interpreted, Ipopt with hatopt's default options: the reference
 # the solver paths timed on every hat case, and (full mode) the compiled ones at N = 50
 PATHS = ("ipopt", "fatrop")
@@ -299,6 +311,15 @@ def _arm_2r_case(repeats: int, progress) -> dict:
     return case
 
 
+def _arm_7dof_cases(hat_file: Path, repeats: int, paths, progress) -> list[dict]:
+    """Talos's 7-joint left arm (problems/talos_hat.yaml) at N = 50, on each of ``paths``."""
+    from .problem import Transcription, load_problem
+
+    problem = load_problem(hat_file.parents[1] / ARM_7DOF_FILE)
+    problem = problem.model_copy(update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
+    return [solve_case(problem.name, problem, repeats, progress, path)[0] for path in paths]
+
+
 def _verify_case(problem, model, trajectory, repeats: int, progress) -> dict:
     from .verify import verify
 
@@ -397,6 +418,13 @@ def _target_ratios(hat_cases: list[dict], arm: dict, exponents: dict) -> list[di
     return rows
 
 
+def _arm_7dof_targets(cases: list[dict]) -> list[dict]:
+    limit = TARGETS["arm_7dof_solve_time_s_N50"]
+    return [{"target": f"7-joint arm N={c['intervals']} {c['path']} solve time ≤ {limit:g} s", "case": c["id"],
+             "measured": c["solve_time_s"]["median"], "limit": limit, "ratio": c["solve_time_s"]["median"] / limit}
+            for c in cases if c["path"] == PLAIN_PATH or c["path"] == "fatrop"]
+
+
 def plain_path_ratios(cases: list[dict]) -> list[dict]:
     """Every solve case against the plain path on the same problem and mesh, measured in this run."""
     plain = {(c["problem"], c["intervals"]): c for c in cases
@@ -457,6 +485,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
                     os.environ["HATOPT_CACHE_DIR"] = saved
 
     arm = _arm_2r_case(repeats, progress)
+    arm_7dof = _arm_7dof_cases(hat_file, repeats, (PLAIN_PATH,) if short else PATHS, progress)
     # minimum time (duration free) on its own file's mesh; full mode only
     min_time = load_problem(hat_file.with_name("hat_3r_min_time.yaml"))
     extra_cases = [] if short else [solve_case("hat_3r_min_time", min_time, repeats, progress, path)[0]
@@ -465,7 +494,8 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     cli_cases = [_cli_case(hat_file, cli_runs, plots, progress) for plots in (True, False)]
 
     exponents = _exponents(hat_cases)
-    cases = hat_cases + compiled_cases + [arm] + extra_cases + ([verify_case] if verify_case else []) + cli_cases
+    cases = (hat_cases + compiled_cases + [arm] + arm_7dof + extra_cases + ([verify_case] if verify_case else [])
+             + cli_cases)
     results = {
         "schema": 2,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -478,7 +508,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
                    "solve_time_s": warm["solve_time_s"], "note": "first solve in the process, not counted"},
         "cases": cases,
         "fitted_exponents": exponents,
-        "targets": _target_ratios(hat_cases, arm, exponents),
+        "targets": _target_ratios(hat_cases, arm, exponents) + _arm_7dof_targets(arm_7dof),
         "plain_path_ratios": plain_path_ratios(cases),
         "notes": [arm["note"]] if arm.get("skipped") else [],
         "total_time_s": None,
