@@ -29,6 +29,8 @@ from .compiled import compiled_nlpsol
 # min_time / head, and hat_3r at N = 400): default 26 / 23 / 31 / 235, 27; mu_init 1e-3
 # 23 / 27 / 26 / 159, 33 (N = 400 solve 1.17 -> 1.45 s); mu_strategy adaptive 17 / 24 / 33 / 285.
 # No option wins everywhere, so the default stays and hat_3r_head sets mu_init in its file.
+# Linear solver: SPRAL (also in the casadi wheel) takes 0.58 s at N = 50 and 5.3 s at N = 400
+# against MUMPS's 0.11 s and 1.1 s (same iterations; OMP settings make no difference): MUMPS.
 DEFAULT_IPOPT_OPTIONS = {
     "tol": 1e-8,
     "constr_viol_tol": 1e-9,
