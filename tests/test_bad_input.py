@@ -84,6 +84,7 @@ EXPECTED = {
     "control_character.yaml": "line 2, column 11: character U+0007 is not allowed in a YAML file",
     "not_utf8.yaml": "line 17, column 30: byte 0xb0 is not UTF-8 text",
     "many_errors.yaml": "robot.link_masses_kg.1 (line 5): must be greater than 0 (got -2); and 4 more",
+    "options_for_other_backend.yaml": "solver (line 22): solver.ipopt options are given but solver.backend is fatrop",
 }
 
 #: run through ``hatopt solve`` as well as ``validate``: nothing may be written for them
@@ -238,3 +239,19 @@ if __name__ == "__main__":  # regenerate nothing; print the messages, to update 
             load_problem(BAD / name)
         except ProblemError as exc:
             print(f"{name}: {exc}", file=sys.stdout)
+
+
+@pytest.mark.parametrize("solver,fragment", [
+    ("{ipopt: {no_such_option: 1}}", "solver.ipopt.no_such_option: Ipopt has no such option"),
+    ("{ipopt: {tol: abc}}", "solver.ipopt: an option's value has the wrong type"),
+    ("{backend: fatrop, fatrop: {smax: 3}}", "solver.fatrop.smax: Fatrop has no such option"),
+])
+def test_solver_options_the_solver_refuses_are_bad_input(tmp_path, solver, fragment):
+    """Option names are the solvers' own (hundreds of them), so they are checked by the solver:
+    still one line, exit code 2, nothing written."""
+    text = (ROOT / "problems" / "hat_3r.yaml").read_text().replace("solver:\n  max_iter: 500", f"solver: {solver}")
+    path = tmp_path / "options.yaml"
+    path.write_text(text)
+    result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
+    _assert_refused(result, path, fragment)
+    assert not (tmp_path / "out").exists()
