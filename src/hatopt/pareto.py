@@ -35,7 +35,7 @@ def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAUL
     # just above T* the fixed-time problem is barely feasible; start the sweep a hair above it
     for i, duration in enumerate(t_star * np.geomspace(1.01, factor, points)):
         fixed = problem.model_copy(update={"duration_s": float(duration)})
-        run = plan(fixed, model, goal)  # as `hatopt solve` would: warm-started from the baseline
+        run = plan(fixed, model, goal, judge_baseline=False)  # warm-started from the baseline, as `hatopt solve`
         rows.append({"duration_s": float(duration), "effort": run.verdict.effort, "feasible": run.verdict.feasible,
                      "iterations": run.result.iterations, "solver_status": run.result.status})
         if on_point is not None:

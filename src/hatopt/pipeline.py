@@ -84,13 +84,14 @@ class Plans:
     model: object
     baseline: BaselinePlan
     result: CollocationResult
-    baseline_verdict: Verdict
+    baseline_verdict: Verdict | None  # None when the caller did not ask for it (see plan)
     verdict: Verdict
     extra: dict
 
 
-def plan(problem: Problem, model, goal, on_iteration=None) -> Plans:
-    """Run both planners on ``problem`` (goal: from :func:`~hatopt.diagnose.precheck`) and verify both."""
+def plan(problem: Problem, model, goal, on_iteration=None, judge_baseline: bool = True) -> Plans:
+    """Run both planners on ``problem`` (goal: from :func:`~hatopt.diagnose.precheck`) and verify
+    both; with ``judge_baseline=False`` the baseline only warm-starts the optimiser (sweeps)."""
     duration, shortest_quintic = baseline_duration(problem, model, goal)
     baseline = plan_baseline(problem, model, goal, duration)
     constraints = path_constraints(problem, model)
@@ -105,9 +106,10 @@ def plan(problem: Problem, model, goal, on_iteration=None) -> Plans:
     else:
         result = transcribe_and_solve(problem, model, baseline.trajectory, on_iteration, path_constraints=constraints)
 
-    baseline_verdict = verify(problem, model, baseline.trajectory)
+    baseline_verdict = verify(problem, model, baseline.trajectory) if judge_baseline else None
     verdict = verify(problem, model, result.trajectory)
-    check_clearance(problem, model, baseline.trajectory, baseline_verdict)
+    if judge_baseline:
+        check_clearance(problem, model, baseline.trajectory, baseline_verdict)
     check_clearance(problem, model, result.trajectory, verdict)
     if not result.success:
         verdict.feasible = False

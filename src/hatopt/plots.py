@@ -29,6 +29,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Polygon  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from .baseline import controls_orientation  # noqa: E402
 from .files import atomic_path  # noqa: E402
 from .ik import ELBOW_DOWN, ELBOW_UP, JointLimitError, UnreachableGoalError, planar_ik  # noqa: E402
 from .robots import GRIPPER_FRAME, link_lengths  # noqa: E402
@@ -201,7 +202,7 @@ def _draw_reference(ax, problem, gravity=None):
 
 def _goal_label(problem) -> str:
     x, y = problem.goal.position_m
-    angle = f", {problem.goal.orientation_deg:g}°" if problem.robot.n_joints != 2 else ""  # 2R: position only
+    angle = f", {problem.goal.orientation_deg:g}°" if problem.robot.n_joints >= 3 else ""  # 2R: position only
     return f"goal: gripper at ({x:.2f}, {y:.2f}) m{angle}"
 
 
@@ -332,7 +333,7 @@ def _fill_sampling_holes(counts: np.ndarray) -> np.ndarray:
 
 def _all_branches(problem, model):
     """Every IK branch of the goal ignoring joint limits: list of (branch, q, within_limits)."""
-    angle = problem.goal_angle_rad if model.njoints - 1 == 3 else None
+    angle = problem.goal_angle_rad if controls_orientation(model) else None
     wide = model.copy()
     wide.lowerPositionLimit = np.full(model.nq, -4 * math.pi)
     wide.upperPositionLimit = np.full(model.nq, 4 * math.pi)
@@ -370,7 +371,7 @@ def plot_workspace(problem, model, path: Path, ik_solutions=None) -> Path:
                      label="reachable by the gripper within joint limits\n(darker: more joint configurations)")]
 
     n = model.njoints - 1
-    angle = problem.goal_angle_rad if n == 3 else None
+    angle = problem.goal_angle_rad if controls_orientation(model) else None
     grid = np.linspace(-extent, extent, WORKSPACE_GRID)
     mask = orientation_mask(model, grid, grid, angle)
     if mask is not None and mask.any():
