@@ -102,3 +102,9 @@ def test_an_unreachable_spatial_goal_is_reported_before_any_solver(tmp_path):
 def test_the_shipped_spatial_problem_loads_as_one():
     problem = load_problem(TALOS)
     assert problem.spatial and problem.robot.n_joints == 7
+
+
+def test_the_planar_workspace_command_refuses_a_3d_arm_in_one_line(tmp_path):
+    result = run_cli("workspace", TALOS, "--out", tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "planar arms" in result.stderr and not any(tmp_path.iterdir())

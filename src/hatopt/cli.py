@@ -206,6 +206,10 @@ def workspace(file, out_dir):
     from .plots import plot_workspace
 
     problem = _load(file)
+    if problem.spatial:
+        err.print(f"error: {file}: the workspace plot is drawn for planar arms; for an arm in 3-D, "
+                  "`hatopt solve` draws the gripper's path (path3d.png)", soft_wrap=True)
+        sys.exit(EXIT_BAD_INPUT)
     model = problem.build_model()
     try:
         _, solutions = goal_configurations(problem, model)
