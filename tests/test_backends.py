@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli, solved
-from hatopt import compiled
+from hatopt import compiled, solvers
 from hatopt.baseline import plan_baseline
 from hatopt.collocation import Transcription
 from hatopt.diagnose import precheck
@@ -62,8 +62,11 @@ def test_fatrop_minimum_time_matches_ipopt():
     assert fast.result.duration_s == pytest.approx(plain.result.duration_s, rel=1e-5)
 
 
-def _nlp(stagewise: bool, intervals: int = 10):
+def _nlp(stagewise: bool, intervals: int = 10, goal=None, duration=None):
     problem = load_problem(HAT).model_copy(update={"transcription": Mesh(intervals=intervals)})
+    if goal is not None:
+        problem = problem.model_copy(update={"goal": problem.goal.model_copy(update={"position_m": goal}),
+                                             "duration_s": duration})
     model = problem.build_model()
     goal = precheck(problem, model)
     baseline = plan_baseline(problem, model, goal, baseline_duration(problem, model, goal)[0])
@@ -87,8 +90,10 @@ def test_the_stagewise_layout_is_the_same_nlp():
     assert sum(sizes["ng"]) + sum(sizes["nx"][1:]) == form.g.shape[0]
     # constraint values come back in block order, so violations are reported as on the plain path
     x = stagewise.initial_guess() + np.random.default_rng(0).normal(0, 0.01, stagewise.initial_guess().shape)
-    in_blocks = np.array(ca.Function("g", [stagewise.variables()], [stagewise.constraints()[0]])(x)).ravel()
-    in_stages = np.array(ca.Function("g", [stagewise.variables()], [form.g])(x)).ravel()
+    p = stagewise.parameter_values()
+    in_blocks = np.array(ca.Function("g", [stagewise.variables(), stagewise.parameters()],
+                                     [stagewise.constraints()[0]])(x, p)).ravel()
+    in_stages = np.array(ca.Function("g", [stagewise.variables(), stagewise.parameters()], [form.g])(x, p)).ravel()
     assert np.array_equal(form.block_values(in_stages), in_blocks)
 
 
@@ -97,10 +102,12 @@ def test_compiled_code_is_cached_and_gives_the_same_optimum(tmp_path, monkeypatc
     monkeypatch.setenv("HATOPT_CACHE_DIR", str(tmp_path))
     nlp = _nlp(backend == "fatrop", intervals=3)
     plain = solve_nlp(nlp, backend, 200, {})
+    solvers.forget_solvers()
     first = solve_nlp(nlp, backend, 200, {}, compile=True)
     assert first.compiled["compiled_now"] and "note" not in first.compiled
     library = tmp_path / first.compiled["library"].split("/")[-1]
     assert library.exists() and list(tmp_path.iterdir()) == [library]  # nothing half-written left behind
+    solvers.forget_solvers()  # as a new process: only the disk cache is left
     second = solve_nlp(nlp, backend, 200, {}, compile=True)
     assert not second.compiled["compiled_now"] and second.compiled["library"] == first.compiled["library"]
     for run in (first, second):
@@ -110,6 +117,7 @@ def test_compiled_code_is_cached_and_gives_the_same_optimum(tmp_path, monkeypatc
 
 
 def test_a_machine_without_a_c_compiler_still_solves_with_a_note(tmp_path, monkeypatch):
+    solvers.forget_solvers()
     monkeypatch.setenv("HATOPT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", "no-such-compiler-hatopt")
     nlp = _nlp(False, intervals=3)
@@ -119,14 +127,32 @@ def test_a_machine_without_a_c_compiler_still_solves_with_a_note(tmp_path, monke
     assert not any(tmp_path.iterdir())
 
 
-def test_a_different_problem_gets_a_different_library():
-    a, b = _nlp(False, 3), _nlp(False, 4)
-    key = {backend: compiled.library_key(backend, {"x": n.variables(), "f": n.objective, "g": n.constraints()[0]}, {})
-           for backend, n in (("ipopt", a),)}
-    assert key["ipopt"] != compiled.library_key("ipopt", {"x": b.variables(), "f": b.objective,
-                                                          "g": b.constraints()[0]}, {})
-    assert key["ipopt"] == compiled.library_key("ipopt", {"x": a.variables(), "f": a.objective,
-                                                          "g": a.constraints()[0]}, {})
+def _key(nlp) -> str:
+    return compiled.library_key("ipopt", {"x": nlp.variables(), "p": nlp.parameters(), "f": nlp.objective,
+                                          "g": nlp.constraints()[0]}, {})
+
+
+def test_a_different_mesh_gets_a_different_library_but_not_a_different_goal():
+    assert _key(_nlp(False, 3)) != _key(_nlp(False, 4))
+    assert _key(_nlp(False, 3)) == _key(_nlp(False, 3))
+    moved = _nlp(False, 3, goal=(0.05, 0.45), duration=2.5)
+    assert _key(moved) == _key(_nlp(False, 3))  # problem data are parameters, not code
+
+
+def test_variants_of_a_problem_share_one_solver_and_get_the_fresh_answer():
+    """A sweep: after the first variant the derivatives are not built again, and every variant
+    gets exactly what a fresh solver gives it."""
+    variants = [dict(goal=(0.0, 0.5), duration=2.0), dict(goal=(0.05, 0.45), duration=2.5),
+                dict(goal=(-0.05, 0.5), duration=1.8)]
+    solvers.forget_solvers()
+    shared = [solve_nlp(_nlp(False, 20, **v), "ipopt", 300, {}) for v in variants]
+    assert len(solvers._SOLVERS) == 1
+    assert max(r.build_time_s for r in shared[1:]) < 0.5 * shared[0].build_time_s
+    for variant, run in zip(variants, shared):
+        solvers.forget_solvers()
+        fresh = solve_nlp(_nlp(False, 20, **variant), "ipopt", 300, {})
+        assert run.success and run.iterations == fresh.iterations
+        assert np.array_equal(run.x, fresh.x)
 
 
 def test_cli_backend_option_solves_with_fatrop(tmp_path):

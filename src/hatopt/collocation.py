@@ -74,10 +74,9 @@ def pose_error(sym: SymbolicModel, frame: str, q, position, rotation, oriented: 
     for planar arms sin of the angle error about z, in 3-D the vee of the skew part of
     R_goal^T R (sin of the angle times the axis; zero at the goal, warm-started next to it)."""
     p, R = sym.frame_placement(frame)(q)
-    position = np.asarray(position, float)
-    rows = [p[i] - position[i] for i in range(position.size)]
+    rows = [p[i] - position[i] for i in range(position.shape[0])]
     if oriented:
-        error = ca.DM(rotation).T @ R
+        error = rotation.T @ R
         skew = [(error[2, 1] - error[1, 2]) / 2, (error[0, 2] - error[2, 0]) / 2, (error[1, 0] - error[0, 1]) / 2]
         rows += skew[2:] if planar else skew
     return ca.vertcat(*rows)
@@ -146,6 +145,7 @@ class Transcription:
         self.sym = SymbolicModel(model)
         self.free_time = problem.duration_free
         self.local = local_slices(m, N)
+        self._declare_parameters()
         self._declare_variables()
         self.H = ca.repmat(ca.DM(self.fractions).T, n, 1) * ca.repmat(self.T_row, n, 1)  # one column each
         self._local_values()
@@ -161,9 +161,9 @@ class Transcription:
             self._gap_closing_block()
         self._dynamics_blocks()
         self._limit_blocks()
-        position, rotation, oriented = goal_pose(problem, model)
-        pose = pose_error(self.sym, problem.goal.frame, self.Q[:, -1], position, rotation, oriented,
-                          is_planar_z(model))
+        _, _, oriented = goal_pose(problem, model)
+        pose = pose_error(self.sym, problem.goal.frame, self.Q[:, -1], self.P["goal position"],
+                          self.P["goal rotation"], oriented, is_planar_z(model))
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
                                   "(m, or sin of the angle error)", "node", np.array([self.nodes - 1])))
         if path_constraints is not None:
@@ -172,12 +172,31 @@ class Transcription:
         self._warm_start(warm_start)
         self._objective(scales)
 
+    def _declare_parameters(self):
+        """The problem's numbers that vary between variants of one problem (goal pose, fixed
+        duration, objective weights and scales) are NLP parameters, not constants: the NLP, its
+        derivatives and any compiled code then depend only on the model, the mesh and the
+        scheme, and one solver serves a whole sweep (see ``solvers``). Bounds (start, limits)
+        are the solver's inputs anyway."""
+        position, rotation, _ = goal_pose(self.problem, self.model)
+        self.P = {"goal position": ca.SX.sym("goal_position", position.size), "goal rotation": ca.SX.sym("goal_rotation", 3, 3)}
+        self.P_value = {"goal position": position, "goal rotation": rotation}
+        if not self.free_time:
+            self.P["duration"], self.P_value["duration"] = ca.SX.sym("duration"), float(self.problem.duration_s)
+
+    def parameters(self):
+        """The NLP's parameters as one vector (symbols), in the order of :meth:`parameter_values`."""
+        return ca.vertcat(*[ca.vec(value) for value in self.P.values()])
+
+    def parameter_values(self) -> np.ndarray:
+        return np.concatenate([np.ravel(value, order="F") for value in self.P_value.values()])
+
     def _declare_variables(self):
         """The decision variables, in the layout's order, and the duration T."""
         n, N, m = self.n, self.N, self.m
         if not self.stagewise:
             self.W = ca.SX.sym("w", 3 * n, self.nodes)
-            self.T = ca.SX.sym("T") if self.free_time else ca.DM(self.problem.duration_s)
+            self.T = ca.SX.sym("T") if self.free_time else self.P["duration"]
             self.T_row = ca.repmat(self.T, 1, N)
             self._vector = ca.vertcat(ca.vec(self.W), self.T) if self.free_time else ca.vec(self.W)
             return
@@ -185,7 +204,7 @@ class Transcription:
         self.nu = 3 * n * (m - 1)  # controls of stage k: (q, v, a) at its other local points
         self.X = ca.SX.sym("x", self.nx, N + 1)
         self.U = ca.SX.sym("u", self.nu, N)
-        self.T = self.X[-1, 0] if self.free_time else ca.DM(self.problem.duration_s)
+        self.T = self.X[-1, 0] if self.free_time else self.P["duration"]
         self.T_row = self.X[-1, :N] if self.free_time else ca.repmat(self.T, 1, N)
         self._vector = ca.vertcat(*[ca.vertcat(self.X[:, k], self.U[:, k]) for k in range(N)], self.X[:, N])
 
@@ -329,11 +348,14 @@ class Transcription:
             weights = {name: value * weights["free_time_regulariser"] for name, value in weights.items()}
             weights["time"] = 1.0
         if scales is None:
-            at_guess = ca.Function("terms", [self.variables()], list(terms.values()))(self.initial_guess())
+            at_guess = ca.Function("terms", [self.variables(), self.parameters()], list(terms.values()))(
+                self.initial_guess(), self.parameter_values())
             scales = {name: max(float(value), 1e-12) for name, value in zip(terms, at_guess)}
         self.scales = scales
-        self.objective = sum(weights[name] * term / scales[name] for name, term in terms.items()
-                             if weights.get(name))
+        present = [name for name in terms if weights.get(name)]  # which terms exist is structure; their weights are data
+        self.P["weights"], self.P_value["weights"] = ca.SX.sym("weights", len(present)), [weights[k] for k in present]
+        self.P["scales"], self.P_value["scales"] = ca.SX.sym("scales", len(present)), [scales[k] for k in present]
+        self.objective = sum(self.P["weights"][i] * terms[name] / self.P["scales"][i] for i, name in enumerate(present))
 
     def initial_guess(self) -> np.ndarray:
         return self.x0
@@ -413,7 +435,7 @@ class Transcription:
     def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:
         """The plan at a point of the NLP, as the polynomials the scheme implies."""
         n = self.n
-        W, T = ca.Function("nodes", [self._vector], [self.W, self.T])(x)
+        W, T = ca.Function("nodes", [self._vector, self.parameters()], [self.W, self.T])(x, self.parameter_values())
         W, duration = np.array(W), float(T)
         Q, V, A = W[:n], W[n : 2 * n], W[2 * n :]
         tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))

@@ -6,7 +6,8 @@ the Hessian of the Lagrangian) are generated as C, compiled with the machine's C
 into a shared library, and the solver is rebuilt on that library. The library's file name is
 a hash of everything the code depends on (CasADi version, backend, compiler flags and the
 serialised NLP itself), so a second run of the same problem loads it without compiling, and
-any change of model, mesh or problem data gives a new name. Libraries are written under a
+any change of model, mesh or scheme gives a new name. The goal, the duration and the
+objective's weights are NLP parameters, so variants of one problem share one library. Libraries are written under a
 temporary name and renamed into place, so concurrent runs never load a half-written file.
 
 Without a C compiler the plain solver is returned with a note saying so.
@@ -46,21 +47,23 @@ def library_key(backend: str, nlp: dict, options: dict) -> str:
     structure = {k: v for k, v in options.items() if k in ("N", "nx", "nu", "ng", "structure_detection")}
     for part in (ca.__version__, backend, " ".join(COMPILER_FLAGS), repr(sorted(structure.items()))):
         digest.update(part.encode())
-    digest.update(ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]]).serialize().encode())
+    digest.update(_nlp_function(nlp).serialize().encode())
     return digest.hexdigest()[:24]
 
 
-def compiled_nlpsol(name: str, backend: str, nlp: dict, options: dict, folder: Path | None = None):
+def compiled_nlpsol(name: str, backend: str, nlp: dict, options: dict, folder: Path | None = None,
+                    key: str | None = None):
     """An nlpsol whose functions are compiled C, from the cache when possible.
 
     Returns (solver, info): info says whether the library was compiled now, found in the
     cache, or unavailable (no compiler, or compilation failed: the plain solver then).
+    ``key`` is :func:`library_key` of the same arguments, when the caller has it already.
     """
     folder = cache_dir() if folder is None else Path(folder)
-    plain = ca.nlpsol(name, backend, nlp, options)
-    library = folder / f"nlp_{backend}_{library_key(backend, nlp, options)}.so"
+    library = folder / f"nlp_{backend}_{key or library_key(backend, nlp, options)}.so"
     info = {"library": str(library), "compiled_now": False}
-    if not library.exists():
+    if not library.exists():  # only then are the symbolic solver's derivatives built
+        plain = ca.nlpsol(name, backend, nlp, options)
         compiler = find_compiler()
         if compiler is None:
             return plain, {**info, "library": None,
@@ -72,14 +75,19 @@ def compiled_nlpsol(name: str, backend: str, nlp: dict, options: dict, folder: P
     return ca.nlpsol(name, backend, str(library), options), info
 
 
+def _nlp_function(nlp: dict) -> ca.Function:
+    """The NLP as nlpsol's oracle: (x, p) -> (f, g)."""
+    p = nlp.get("p", ca.SX(0, 1))
+    return ca.Function("nlp", {"x": nlp["x"], "p": p, "f": nlp["f"], "g": nlp["g"]}, ["x", "p"], ["f", "g"])
+
+
 def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
     """Generate and compile the solver's functions into ``library``; an error message or None."""
     library.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
         source = "nlp_functions.c"
         generator = ca.CodeGenerator(source, {"with_header": False})
-        generator.add(ca.Function("nlp", {"x": nlp["x"], "p": ca.SX(0, 1), "f": nlp["f"], "g": nlp["g"]},
-                                  ["x", "p"], ["f", "g"]))
+        generator.add(_nlp_function(nlp))
         for function in SOLVER_FUNCTIONS:
             if solver.has_function(function):
                 generator.add(solver.get_function(function))

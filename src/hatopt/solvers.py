@@ -9,20 +9,24 @@ x_k+1 - F(x_k, u_k) = 0 (coefficient +1 on x_k+1; measured: -1 is refused).
 
 :func:`solve_nlp` returns what both have in common: the point, the constraint values in the
 transcription's own block order, success, a status code and its meaning, iterations and
-CasADi's timing statistics.
+CasADi's timing statistics. Solvers are kept per process by the hash of their NLP: the
+problem's data (goal, duration, weights) are NLP parameters, so a sweep over variants of a
+problem builds the derivatives, or loads compiled code, once.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import re
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled_nlpsol
+from .compiled import compiled_nlpsol, library_key
 
 # Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
 # Measured alternatives (iterations on hat_3r / weak_shoulder /
@@ -96,12 +100,16 @@ class NlpSolution:
 
 
 class _IterationCounter(ca.Callback):
-    """Iteration callback that forwards the iteration number to ``on_iteration``."""
+    """Iteration callback that forwards the iteration number to ``target`` (set per solve:
+    a solver, and its callback, outlive the solve that created them)."""
 
-    def __init__(self, nx: int, ng: int, on_iteration):
+    def __init__(self, nx: int, ng: int, np_: int):
         ca.Callback.__init__(self)
-        self._nx, self._ng, self._on_iteration, self._count = nx, ng, on_iteration, 0
+        self._nx, self._ng, self._np, self.target, self._count = nx, ng, np_, None, 0
         self.construct("iteration_counter", {})
+
+    def start(self, target) -> None:
+        self.target, self._count = target, 0
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -117,13 +125,55 @@ class _IterationCounter(ca.Callback):
 
     def get_sparsity_in(self, i):
         name = ca.nlpsol_out(i)
-        sizes = {"f": 1, "x": self._nx, "lam_x": self._nx, "g": self._ng, "lam_g": self._ng, "p": 0, "lam_p": 0}
+        sizes = {"f": 1, "x": self._nx, "lam_x": self._nx, "g": self._ng, "lam_g": self._ng, "p": self._np,
+                 "lam_p": self._np}
         return ca.Sparsity.dense(sizes[name], 1)
 
     def eval(self, arg):
         self._count += 1
-        self._on_iteration(self._count)
+        if self.target is not None:
+            self.target(self._count)
         return [0]
+
+
+# solvers built in this process, by the key of their NLP and options (see solve_nlp)
+_SOLVERS: OrderedDict = OrderedDict()
+MAX_CACHED_SOLVERS = 8
+
+
+def forget_solvers() -> None:
+    """Drop the solvers kept by this process (the next solve builds, or loads, its own)."""
+    _SOLVERS.clear()
+
+
+def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool):
+    """The solver of this NLP structure and these options, built once per process.
+
+    The NLP's problem data are parameters (see ``Transcription``), so variants of a problem
+    (another goal, duration or weighting: a sweep, mesh refinement excepted) share one solver
+    and skip building the derivatives, the bulk of the build (0.4 s for the hat problem at 50
+    intervals, 5 s for the 7-joint arm); the key (a hash of the serialised NLP) costs 0.15-0.25 s.
+    Measured at 400 intervals: a second solve builds in 0.37 s instead of 3.75 s, and the
+    iteration callback every solver carries costs nothing measurable. Returns (solver,
+    iteration counter, compiled record).
+    """
+    nlp_key = library_key(backend, problem, nlp_options)
+    key = nlp_key + json.dumps({"options": nlp_options, "compile": compile}, sort_keys=True)
+    if key in _SOLVERS:
+        _SOLVERS.move_to_end(key)
+        solver, counter, compiled = _SOLVERS[key]
+        return solver, counter, (None if compiled is None else {**compiled, "compiled_now": False})
+    counter = _IterationCounter(problem["x"].numel(), problem["g"].shape[0], problem["p"].numel())
+    options = {**nlp_options, "iteration_callback": counter}
+    compiled = None
+    if compile:
+        solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=nlp_key)
+    else:
+        solver = ca.nlpsol("hat_placement", backend, problem, options)
+    _SOLVERS[key] = (solver, counter, compiled)
+    if len(_SOLVERS) > MAX_CACHED_SOLVERS:
+        _SOLVERS.popitem(last=False)
+    return solver, counter, compiled
 
 
 # how CasADi words a rejected option (casadi 3.8), with the option's name last
@@ -164,20 +214,18 @@ def solve_nlp(nlp, backend: str, max_iter: int, options: dict, on_iteration=None
         nlp_options["fatrop"] = {**DEFAULT_FATROP_OPTIONS, "max_iter": max_iter, **options}
     else:
         raise ValueError(f"unknown solver backend {backend!r}")
-    if on_iteration is not None:
-        nlp_options["iteration_callback"] = _IterationCounter(x.numel(), g.shape[0], on_iteration)
-    problem = {"x": x, "f": nlp.objective, "g": g}
-    compiled = None
+    problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
     with _option_errors(backend):
-        if compile:
-            solver, compiled = compiled_nlpsol("hat_placement", backend, problem, nlp_options)
-        else:
-            solver = ca.nlpsol("hat_placement", backend, problem, nlp_options)
+        solver, counter, compiled = _cached_solver(backend, problem, nlp_options, compile)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()
-    with _option_errors(backend):  # Fatrop reads its options only when it starts
-        sol = solver(x0=nlp.initial_guess(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
+    counter.start(on_iteration)
+    try:
+        with _option_errors(backend):  # Fatrop reads its options only when it starts
+            sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
+    finally:
+        counter.start(None)
     solve_time = time.perf_counter() - t_solve
     stats = solver.stats()
     g_value = np.array(sol["g"]).ravel()
