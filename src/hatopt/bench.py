@@ -13,7 +13,8 @@ Cases (each timed over ``repeats`` runs; the median and the spread are reported)
 * **hat_3r** (the 3R arm) at N = 25, 50, 100, 200, 400 intervals (short mode: 25 and 50),
   solved as :func:`hatopt.pipeline.solve_problem` does it — model, baseline,
   :func:`~hatopt.collocation.transcribe_and_solve` — without plots or verification in the
-  timed part. Per solve: NLP build time, solve time, iterations, time per iteration, and the
+  timed part. Per solve: NLP build time (as in a fresh process; once more with the solver kept,
+  as in a sweep over variants), solve time, iterations, time per iteration, and the
   split of the solver's wall time (``t_wall_total`` of ``solver.stats()``, recorded because
   the solver is created with ``record_time``) between CasADi function evaluations (the sum
   of the ``t_wall_nlp_*`` entries: f, g, grad_f, jac_g, hess_l, grad) and the rest, "solver +
@@ -184,13 +185,21 @@ def with_path(problem, path: str):
         update={"backend": backend, "compile": bool(compiled), "ipopt": {}, "fatrop": {}})})
 
 
-def solve_once(problem) -> dict:
-    """One solve as ``pipeline.solve_problem`` does it (no verify, no plots), with its timings."""
+def solve_once(problem, fresh: bool = True) -> dict:
+    """One solve as ``pipeline.solve_problem`` does it (no verify, no plots), with its timings.
+
+    ``fresh``: forget the solvers this process built, as a new ``hatopt solve`` would (compiled
+    code is then loaded from the disk cache); otherwise the solver of the last run is reused,
+    as in a sweep over variants of one problem.
+    """
     from .baseline import plan_baseline
     from .collocation import transcribe_and_solve
     from .diagnose import precheck
     from .pipeline import baseline_duration
+    from .solvers import forget_solvers
 
+    if fresh:
+        forget_solvers()
     gc.collect()
     t0 = time.perf_counter()
     model = problem.build_model()
@@ -232,6 +241,8 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
     for k in range(repeats):
         progress(f"{name} N={N} {path}: solve {k + 1}/{repeats}")
         runs.append(solve_once(problem))
+    progress(f"{name} N={N} {path}: once more with the solver kept (a sweep)")
+    kept = solve_once(problem, fresh=False)
     split = [r["split"] for r in runs]
     keys = sorted({k for s in split for k in s["parts"]})
     case = {
@@ -258,6 +269,7 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
         "function_eval_calls": {k: int(np.median([s["calls"].get(k, 0) for s in split])) for k in keys},
         "function_eval_keys_missing": [f"t_wall_{k}" for k in FUNCTION_EVAL_KEYS if k not in keys],
         "objective": summary(r["objective"] for r in runs),
+        "build_time_kept_solver_s": kept["build_time_s"],
     }
     if first is not None:
         case["first_run"] = {"build_time_s": first["build_time_s"], "solve_time_s": first["solve_time_s"],
@@ -580,16 +592,17 @@ def render(results: dict, console=None) -> None:
     iter_ratio = {r["case"]: r for r in results["targets"] if "iterations" in r["target"]}
 
     table = Table(title=f"Collocation solves, {results['repeats']} per case: median (min–max), times in ms; "
-                        "f-evals + solver+LS = the solver's t_wall_total", box=box.SIMPLE_HEAD)
-    for column in ("case", "N", "path", "NLP build", "solve", "iter", "ms/iter", "f-evals", "solver+LS", "evals",
-                   "vs target"):
+                        "NLP build in a fresh process, 'kept': with the solver of the previous variant kept (a "
+                        "sweep); f-evals + solver+LS = the solver's t_wall_total", box=box.SIMPLE_HEAD)
+    for column in ("case", "N", "path", "NLP build", "kept", "solve", "iter", "ms/iter", "f-evals", "solver+LS",
+                   "evals", "vs target"):
         table.add_column(column, justify="left" if column in ("case", "vs target") else "right",
                          no_wrap=column not in ("NLP build", "solve", "vs target"))
     for case in results["cases"]:
         if case["kind"] != "collocation":
             continue
         if case.get("skipped"):
-            table.add_row(case["problem"], str(case["intervals"]), *["—"] * 8, "[yellow]skipped (see note)[/]")
+            table.add_row(case["problem"], str(case["intervals"]), *["—"] * 9, "[yellow]skipped (see note)[/]")
             continue
         it = case["iterations"]
         targets = []
@@ -604,6 +617,7 @@ def render(results: dict, console=None) -> None:
                            + (" (compiled)" if first["compiled_now"] else "") + (" " + first["note"] if first["note"] else ""))
         table.add_row(
             case["problem"] + status, str(case["intervals"]), case["path"], _spread_ms(case["build_time_s"]),
+            _ms(case["build_time_kept_solver_s"]),
             _spread_ms(case["solve_time_s"]),
             f"{it['median']:g}" if it["min"] == it["max"] else f"{it['median']:g} ({it['min']:g}–{it['max']:g})",
             f"{1e3 * case['time_per_iteration_s']['median']:.2f}",
