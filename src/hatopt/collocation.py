@@ -1,10 +1,10 @@
-"""Hat placement as a direct-collocation optimal control problem, solved by Ipopt.
+"""Hat placement as a direct-collocation optimal control problem (solved by ``solvers``).
 
 Transcription (:class:`Transcription`): a scheme from ``schemes`` (Hermite–Simpson by
 default, trapezoidal, Radau) on a mesh of N intervals whose lengths are fractions of the
 duration T (uniform unless ``refine`` split some; T itself a variable when the duration is
 free). The decision variables are q, v and a at every node (knots and the scheme's interior
-points), stored node by node (stage order). The torques are *expressions*,
+points), in one of two layouts of the same NLP (see :class:`Transcription`). The torques are *expressions*,
 tau = RNEA(q, v, a), of the CasADi model of ``symbolic`` mapped over all nodes: inverse
 dynamics is O(n) and needs no mass-matrix inverse. For Hermite–Simpson the collocation
 conditions per interval are
@@ -15,7 +15,8 @@ conditions per interval are
 Limits are hard: joint positions and velocities as variable bounds, torques as constraints
 on the RNEA expressions, at every node and between the nodes (the Bernstein coefficients of
 each interpolant, see ``_limit_blocks``). The start state is fixed; at the end the arm is at
-rest (v = a = 0) with the gripper at the goal position (and orientation, 3 joints or more).
+rest (v = a = 0) with the gripper at the goal pose (planar: position and, with 3 joints or
+more, the angle; in 3-D: position and rotation).
 Obstacle clearance, when the problem has a scene, is a path constraint at every node.
 
 Torques as expressions or as variables, measured on hat_3r (median of 3 solves, this
@@ -30,8 +31,9 @@ iterations instead of 50 to a worse local optimum (normalised cost 0.1544 vs 0.1
 
 The objective is a weighted sum of named terms integrated by the scheme's quadrature
 (effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T), each divided by its value on the
-baseline so that weights are dimensionless. Ipopt is warm-started from the baseline (or,
-when refining, from the previous mesh's plan).
+baseline so that weights are dimensionless. The goal pose, a fixed duration, the weights
+and the scales are NLP parameters (see ``_declare_parameters``). The solver is warm-started
+from the baseline (or, when refining, from the previous mesh's plan).
 """
 
 from __future__ import annotations
@@ -128,7 +130,7 @@ class Transcription:
       other local points, its right knot included; the gap-closing constraint
       x_k+1 - (right knot of u_k[, T_k]) = 0 links the stages, and every other constraint and
       cost term of interval k depends on (x_k, u_k) only. Variables and constraints are then
-      ordered stage by stage (see :meth:`stage_structure`).
+      ordered stage by stage (see :meth:`stage_form`).
 
     Interval lengths are T · fractions.
     """

@@ -1,7 +1,9 @@
 """Problem files: the YAML schema, its documented defaults, loading and validation.
 
 A problem file says which arm, which hat, where the arm starts, where the hat must end,
-within which limits and how long, and how to transcribe and solve it. Every field is
+within which limits and how long, and how to transcribe and solve it. The arm is planar
+(built from link lengths: :class:`Problem`) or cut out of an ``example-robot-data`` robot
+(``robot.type: example-robot-data``: :class:`SpatialProblem`, with a goal pose in 3-D). Every field is
 typed (pydantic), unknown keys are refused with the closest valid name suggested, and
 every error names the file, the field, the YAML line and the reason, raised as one
 :class:`ProblemError` so the CLI can print it without a traceback (exit code 2)::
@@ -210,6 +212,7 @@ class Solver(Strict):
 
     backend: Literal["ipopt", "fatrop"] = "ipopt"
     compile: Annotated[bool, StrictValue()] = False  # NLP functions as C, compiled once, cached on disk
+    # (with refine: every mesh is a new NLP and compiles once)
     max_iter: Annotated[int, StrictValue(), Field(ge=1, le=100_000)] = 3000
     ipopt: dict[str, IpoptValue] = {}  # passed to Ipopt as-is, e.g. {tol: 1e-9, mu_strategy: adaptive}
     fatrop: dict[str, IpoptValue] = {}  # passed to Fatrop as-is, e.g. {mu_init: 1e-2}
