@@ -52,7 +52,6 @@ message and never a traceback, a hang or unbounded memory:
 from __future__ import annotations
 
 import contextvars
-import datetime
 import difflib
 import math
 import re
@@ -61,7 +60,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
-import yaml
 from pydantic import (
     BaseModel,
     Field,
@@ -72,6 +70,21 @@ from pydantic import (
 
 from .geometry import Scene
 from .robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
+from .yaml_reader import (  # noqa: F401 - ProblemError and the limits stay importable from here
+    MAX_ERRORS_SHOWN,
+    MAX_FILE_BYTES,
+    MAX_YAML_DEPTH,
+    MAX_YAML_NODES,
+    ProblemError,
+    decode_utf8,
+    dotted,
+    joined,
+    one_line,
+    read_yaml,
+    short,
+    shown,
+    Where,
+)
 from .schema import (  # noqa: F401 - re-exported: the schema's building blocks
     Duration,
     Finite,
@@ -85,17 +98,9 @@ from .schema import (  # noqa: F401 - re-exported: the schema's building blocks
     StrictValue,
 )
 
-MAX_FILE_BYTES = 1_000_000  # a problem file is a page of text; anything larger is refused unread
 MAX_INTERVALS = 5000  # beyond this the NLP would not fit the 2-core machines this runs on
 MAX_LINKS = 12  # the planar arms hatopt builds; more is a typo, not a robot
-MAX_YAML_NODES = 20_000  # values after alias expansion: refuses alias bombs ("billion laughs")
-MAX_YAML_DEPTH = 32  # nesting levels; the schema itself needs 4
-MAX_ERRORS_SHOWN = 5  # per message; the rest are counted ("and N more")
 MAX_NAME_CHARS = 100  # problem names become folder names
-
-class ProblemError(ValueError):
-    """A problem file that cannot be used: the message names file, field, line and reason."""
-
 
 class JointLimits(Strict):
     """Per-joint limits; each is one value for all joints or a list with one per joint."""
@@ -255,7 +260,7 @@ class _Issue:
     line_last: bool = False  # "field: message (line N)" instead of "field (line N): message"
 
     def __str__(self) -> str:
-        return f"{_dotted(self.loc)}: {self.message}"
+        return f"{dotted(self.loc)}: {self.message}"
 
 
 class _Issues(ValueError):
@@ -290,7 +295,7 @@ class Problem(Strict):
             or any(not c.isprintable() for c in value) or len(value) > MAX_NAME_CHARS
         ):
             raise ValueError(f"must be a plain folder name (no slashes, no control characters, not starting "
-                             f"with '.', at most {MAX_NAME_CHARS} characters), got {_shown(value)}")
+                             f"with '.', at most {MAX_NAME_CHARS} characters), got {shown(value)}")
         return value
 
     @model_validator(mode="after")
@@ -422,7 +427,7 @@ class SpatialProblem(Problem):
         try:
             movable = example_robot_joints(robot.name)
         except Exception as exc:  # noqa: BLE001 - an unknown name; the loader's message lists the robots
-            raise _Issues([_Issue(("robot", "name"), _one_line(str(exc))[:300])]) from None
+            raise _Issues([_Issue(("robot", "name"), one_line(str(exc))[:300])]) from None
         for i, joint in enumerate(robot.joints):
             if joint not in movable:
                 hint = _closest(joint, movable)
@@ -493,265 +498,11 @@ def _root_for(data: dict) -> type[Problem]:
     return SpatialProblem if isinstance(robot, dict) and robot.get("type") == "example-robot-data" else Problem
 
 # ---------------------------------------------------------------------------------------
-# Reading YAML defensively
-# ---------------------------------------------------------------------------------------
-
-_BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when available: fast, same nodes
-
-
-class _Loader(_BaseLoader):
-    """The safe loader, plus YAML 1.2 floats without a dot (``1e-3``), which YAML 1.1 reads as strings."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789")
-)
-
-_CORE = "tag:yaml.org,2002:"
-_PLAIN_TAGS = {_CORE + t for t in ("null", "bool", "int", "float", "str", "seq", "map", "timestamp")}
-_MERGE, _VALUE = _CORE + "merge", _CORE + "value"
-_NON_PRINTABLE = re.compile("[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD\U00010000-\U0010ffff]")
-
-
-def _line_col(text: str, index: int) -> tuple[int, int]:
-    line_start = text.rfind("\n", 0, index) + 1
-    return text.count("\n", 0, index) + 1, index - line_start + 1
-
-
-def _short(text: str, limit: int = 40) -> str:
-    return text if len(text) <= limit else text[: limit - 1] + "…"
-
-
-def _tag_name(tag: str) -> str:
-    return "!!" + tag[len(_CORE):] if tag.startswith(_CORE) else tag
-
-
-def _syntax_error(exc: yaml.YAMLError, text: str) -> str:
-    """One line for a PyYAML/libyaml error: where, what, and while doing what."""
-    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-    where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
-    problem, context = getattr(exc, "problem", None), getattr(exc, "context", None)
-    context_mark = getattr(exc, "context_mark", None)
-    if problem and "nesting depth" in problem:
-        return f"line {mark.line + 1 if mark is not None else '?'}: nested more than {MAX_YAML_DEPTH} levels deep; refused"
-    reason = problem or context or str(exc)
-    if context and problem:
-        on = f" on line {context_mark.line + 1}" if context_mark is not None else ""
-        reason = f"{problem} ({context}{on})" if context.startswith("while") else f"{context}{on}, {problem}"
-    if mark is not None and "\t" in (text.splitlines()[mark.line:mark.line + 1] or [""])[0]:
-        reason += "; indent with spaces: YAML does not allow tabs"
-    return f"YAML syntax error{where}: {' '.join(reason.split())}"
-
-
-class _Open:
-    """A collection still open in the event stream: its anchor, expanded size, children so far, last key."""
-
-    __slots__ = ("anchor", "size", "is_map", "count", "key")
-
-    def __init__(self, anchor, is_map):
-        self.anchor, self.size, self.is_map, self.count, self.key = anchor, 1, is_map, 0, None
-
-
-def _event_path(stack: list[_Open]) -> tuple:
-    """The key path of the event about to be counted in the innermost open collection."""
-    parts: list = []
-    for depth, entry in enumerate(stack):
-        index = entry.count if depth == len(stack) - 1 else entry.count - 1
-        if entry.is_map:
-            if index % 2 == 0:  # at a key: report the mapping itself
-                break
-            parts.append(entry.key)
-        else:
-            parts.append(index)
-    return tuple(parts)
-
-
-def _scan_events(text: str) -> bool:
-    """Walk the YAML event stream (nothing is built) and refuse bombs, deep nesting and self-containing aliases.
-
-    Counts every value as it will be once aliases are expanded, so that "billion laughs"
-    stops after :data:`MAX_YAML_NODES` values instead of after 10⁹. Returns whether the
-    stream holds any node at all (an empty file or one holding only comments holds none).
-    """
-    loader = _Loader(text)
-
-    def refuse(event, stack, reason):
-        path, line = _event_path(stack), event.start_mark.line + 1
-        path = path if len(path) <= 4 else path[:3] + ("…",)
-        raise ProblemError(f"{_dotted(path)} (line {line}): {reason}" if path else f"line {line}: {reason}")
-
-    try:
-        stack: list[_Open] = []
-        sizes: dict[str, int] = {}  # anchor -> expanded size of its closed node
-        total, any_node = 0, False
-        while loader.check_event():
-            event = loader.get_event()
-            if isinstance(event, yaml.CollectionEndEvent):
-                closed = stack.pop()
-                if closed.anchor is not None:
-                    sizes[closed.anchor] = closed.size
-                if stack:
-                    stack[-1].size += closed.size
-                continue
-            if not isinstance(event, yaml.NodeEvent):
-                continue  # stream and document boundaries
-            any_node = True
-            if isinstance(event, yaml.AliasEvent):
-                if any(entry.anchor == event.anchor for entry in stack):
-                    refuse(event, stack, f"alias *{_short(str(event.anchor))} refers to a list or mapping that "
-                                         f"contains it (a recursive structure); refused")
-                size = sizes.get(event.anchor, 1)  # an undefined alias is reported by the composer
-            elif isinstance(event, yaml.CollectionStartEvent) and len(stack) >= MAX_YAML_DEPTH:
-                refuse(event, stack, f"nested more than {MAX_YAML_DEPTH} levels deep; refused")
-            else:
-                size = 1
-            total += size
-            if total > MAX_YAML_NODES:
-                if sizes or isinstance(event, yaml.AliasEvent):
-                    refuse(event, stack, f"more than {MAX_YAML_NODES} values once YAML aliases are expanded "
-                                         f"(an alias bomb?); refused")
-                refuse(event, stack, f"more than {MAX_YAML_NODES} values (MAX_YAML_NODES); a problem file holds "
-                                     f"about a hundred; refused")
-            if stack:
-                parent = stack[-1]
-                if parent.is_map and parent.count % 2 == 0:
-                    parent.key = event.value if isinstance(event, yaml.ScalarEvent) else "?"
-                parent.count += 1
-            if isinstance(event, yaml.CollectionStartEvent):
-                stack.append(_Open(event.anchor, isinstance(event, yaml.MappingStartEvent)))
-                continue
-            if isinstance(event, yaml.ScalarEvent) and event.anchor is not None:
-                sizes[event.anchor] = 1
-            if stack:
-                stack[-1].size += size
-        return any_node
-    finally:
-        loader.dispose()
-
-
-@dataclass
-class _Where:
-    """What the composed YAML tree says about each key path: its line and its node."""
-
-    lines: dict
-    nodes: dict
-
-
-_CHECKED_SCALARS = {_CORE + "int", _CORE + "float", _CORE + "timestamp"}
-
-
-def _unreadable_scalar(node: yaml.ScalarNode) -> str | None:
-    """Why a number or date cannot be constructed (a 5000-digit integer, month 13), or None."""
-    digits = sum(c.isdigit() for c in node.value)
-    if node.tag == _CORE + "int" and digits > 1000:
-        return f"an integer of {digits} digits is too long to read"
-    try:
-        yaml.constructor.SafeConstructor().construct_object(node)
-    except (yaml.YAMLError, ValueError, TypeError, OverflowError, ArithmeticError) as exc:
-        return f"cannot read {_shown(node.value)}: {_short(' '.join(str(exc).split()), 80)}"
-    return None
-
-
-def _check_tree(root: yaml.Node) -> tuple[_Where, list[str]]:
-    """Map key paths to lines and nodes; list duplicate keys, non-scalar keys and foreign tags.
-
-    Iterative (no recursion) and visiting each node once: aliases share their node, so an
-    aliased subtree keeps the lines of its anchor and is checked once.
-    """
-    lines: dict = {(): root.start_mark.line + 1}
-    nodes: dict = {(): root}
-    problems: list[str] = []
-    seen: set[int] = set()
-    todo: list[tuple[yaml.Node, tuple, bool]] = [(root, (), True)]
-    while todo:
-        node, path, record = todo.pop()
-        if id(node) in seen:
-            continue
-        seen.add(id(node))
-        line = node.start_mark.line + 1
-        if node.tag not in _PLAIN_TAGS and not (isinstance(node, yaml.ScalarNode) and node.tag == _VALUE):
-            where = f"{_dotted(path)} (line {line})" if path else f"line {line}"
-            problems.append(f"{where}: the YAML tag '{_short(_tag_name(node.tag))}' is not allowed; problem files "
-                            f"hold plain numbers, strings, lists and mappings only")
-            continue
-        if isinstance(node, yaml.ScalarNode) and node.tag in _CHECKED_SCALARS:
-            problem = _unreadable_scalar(node)
-            if problem:
-                where = f"{_dotted(path)} (line {line})" if path else f"line {line}"
-                problems.append(f"{where}: {problem}")
-        elif isinstance(node, yaml.SequenceNode):
-            for i, item in enumerate(node.value):
-                if record:
-                    lines.setdefault(path + (i,), item.start_mark.line + 1)
-                    nodes.setdefault(path + (i,), item)
-                todo.append((item, path + (i,), record))
-        elif isinstance(node, yaml.MappingNode):
-            first: dict = {}
-            for key, value in node.value:
-                key_line = key.start_mark.line + 1
-                if key.tag == _MERGE:  # "<<: *defaults": merged keys sit at this level, lines unknown
-                    todo.append((value, path, False))
-                    continue
-                if not isinstance(key, yaml.ScalarNode):
-                    where = f"{_dotted(path)} (line {key_line})" if path else f"line {key_line}"
-                    problems.append(f"{where}: keys must be plain names, not a "
-                                    f"{'list' if isinstance(key, yaml.SequenceNode) else 'mapping'}")
-                    continue
-                child = path + (key.value,)
-                if (key.tag, key.value) in first:
-                    problems.append(f"{_dotted(child)} (line {key_line}): duplicate key, first given on line "
-                                    f"{first[(key.tag, key.value)]}; give each key once (YAML would silently "
-                                    f"keep the last)")
-                    continue
-                first[(key.tag, key.value)] = key_line
-                if record:
-                    lines.setdefault(child, key_line)
-                    nodes.setdefault(child, value)
-                todo.append((key, child, False))
-                todo.append((value, child, record))
-    return _Where(lines, nodes), problems
-
-
-def _read_yaml(text: str) -> tuple[Any, _Where]:
-    """The constructed document and its line map; raises ProblemError (message without the source)."""
-    found = _NON_PRINTABLE.search(text)
-    if found:
-        line, column = _line_col(text, found.start())
-        raise ProblemError(f"line {line}, column {column}: character U+{ord(found.group()):04X} is not allowed in a "
-                           f"YAML file (control characters cannot be read)")
-    try:
-        if not _scan_events(text):
-            raise ProblemError("the file is empty; a problem needs at least robot, start, goal, duration_s")
-        loader = _Loader(text)
-        try:
-            root = loader.get_single_node()
-            where, problems = _check_tree(root)
-            if problems:
-                raise ProblemError(_joined(problems))
-            try:
-                data = loader.construct_document(root)
-            except yaml.YAMLError as exc:
-                raise ProblemError(_syntax_error(exc, text).replace("YAML syntax error", "YAML value cannot be read", 1))
-            except (ValueError, TypeError, OverflowError) as exc:  # e.g. a date 2024-13-45, a 5000-digit integer
-                raise ProblemError(f"a YAML value cannot be read: {_short(' '.join(str(exc).split()), 120)}")
-        finally:
-            loader.dispose()
-    except yaml.YAMLError as exc:
-        raise ProblemError(_syntax_error(exc, text)) from None
-    return data, where
-
-
-# ---------------------------------------------------------------------------------------
 # Messages
 # ---------------------------------------------------------------------------------------
 
-def _one_line(text: str) -> str:
-    """``text`` without line breaks, tabs or other control characters (messages are one line)."""
-    return "".join(c if c.isprintable() else " " for c in text)
 
 
-def _dotted(loc: tuple) -> str:
-    return ".".join(_one_line(_short(str(p))) for p in loc) or "(top level)"
 
 
 def _kind(value: Any) -> str:
@@ -761,34 +512,14 @@ def _kind(value: Any) -> str:
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, str):
-        return f"the string {_shown(value)}"
+        return f"the string {shown(value)}"
     if isinstance(value, dict):
         return "a mapping"
     if isinstance(value, (list, tuple)):
         return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
-    return _shown(value)
+    return shown(value)
 
 
-def _shown(value: Any) -> str:
-    """A short, one-line rendering of a value for "(got ...)"."""
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, float):
-        return {math.inf: ".inf", -math.inf: "-.inf"}.get(value, ".nan" if math.isnan(value) else repr(value))
-    if isinstance(value, int):
-        digits = len(str(abs(value))) if abs(value) < 10 ** 30 else None
-        return str(value) if digits else f"an integer of about {math.floor(math.log10(abs(value))) + 1} digits"
-    if isinstance(value, str):
-        return repr(_short(value))
-    if value is None:
-        return "null"
-    if isinstance(value, dict):
-        return "a mapping"
-    if isinstance(value, (list, tuple)):
-        return "a list"
-    if isinstance(value, (datetime.date, datetime.datetime)):
-        return f"a date ({value.isoformat()})"
-    return f"a {_short(type(value).__name__)}"
 
 
 def _quoted_number(value: Any) -> bool:
@@ -840,7 +571,7 @@ def _allowed_keys(loc: tuple) -> list[str]:
 
 def _closest(word: str, options: list[str]) -> str | None:
     lowered = {o.lower(): o for o in options}
-    close = difflib.get_close_matches(_short(word, 60).lower(), list(lowered), n=1)
+    close = difflib.get_close_matches(short(word, 60).lower(), list(lowered), n=1)
     return lowered[close[0]] if close else None
 
 
@@ -850,16 +581,16 @@ def _unknown_key(loc: tuple) -> str:
     close = _closest(key, allowed)
     if close:
         return f"unknown key; did you mean '{close}'?"
-    elsewhere = [s for s in _sections().get(key, []) if s != _dotted(loc[:-1])]
+    elsewhere = [s for s in _sections().get(key, []) if s != dotted(loc[:-1])]
     if elsewhere:
-        return f"unknown key here; '{_one_line(key)}' belongs under {' or '.join(elsewhere)}"
+        return f"unknown key here; '{one_line(key)}' belongs under {' or '.join(elsewhere)}"
     return f"unknown key; valid keys: {', '.join(allowed)}" if allowed else "unknown key"
 
 
 def _reason(error: dict, loc: tuple) -> str:
     """The reason part of one pydantic error, in the words of a YAML author."""
     kind, value, ctx = error["type"], error.get("input"), error.get("ctx") or {}
-    got = f" (got {_shown(value)})"
+    got = f" (got {shown(value)})"
     if kind == "extra_forbidden":
         return _unknown_key(loc)
     if kind == "missing":
@@ -868,7 +599,7 @@ def _reason(error: dict, loc: tuple) -> str:
         return f"keys must be names (strings), got {_kind(value)}"
     if kind in ("float_type", "float_parsing"):
         if isinstance(value, int) and not isinstance(value, bool):
-            return f"expected a number, got {_shown(value)} (too large)"
+            return f"expected a number, got {shown(value)} (too large)"
         return f"expected a number, got {_kind(value)}{_type_hint(value)}"
     if kind in ("int_type", "int_parsing", "int_from_float"):
         return f"expected a whole number (like 50), got {_kind(value)}{_type_hint(value)}"
@@ -903,7 +634,7 @@ def _reason(error: dict, loc: tuple) -> str:
     return " ".join(error["msg"].removeprefix("Value error, ").split())
 
 
-def _locate(loc: tuple, where: _Where, exact: bool = False) -> int | None:
+def _locate(loc: tuple, where: Where, exact: bool = False) -> int | None:
     """The line of ``loc``, or of its nearest ancestor written in the file (not the top level unless asked)."""
     for cut in range(len(loc), -1 if not loc else 0, -1):
         for candidate in (loc[:cut], tuple(str(p) for p in loc[:cut])):
@@ -943,28 +674,28 @@ def _annotation(loc: tuple):
     return annotation
 
 
-def _describe(error: dict, where: _Where) -> list[tuple[int | None, str]]:
+def _describe(error: dict, where: Where) -> list[tuple[int | None, str]]:
     """One pydantic error as message parts ``(line, "field (line N): reason")``."""
     loc = _clean_loc(error["loc"])
     cause = (error.get("ctx") or {}).get("error")
     if error["type"] == "value_error" and isinstance(cause, _Issues):
         return [_describe_issue(issue, where) for issue in cause.issues]
-    field = _dotted(loc)
+    field = dotted(loc)
     line = _locate(loc, where)
     if error["type"] == "missing":
         parent = loc[:-1]
         annotation = _annotation(parent)
         if loc and isinstance(loc[-1], int) and get_origin(annotation) is tuple:
             expected = len(get_args(annotation))
-            return [(line, f"{_dotted(parent)} (line {line}): has {loc[-1]} value{'s' if loc[-1] != 1 else ''}; "
+            return [(line, f"{dotted(parent)} (line {line}): has {loc[-1]} value{'s' if loc[-1] != 1 else ''}; "
                            f"expected {expected}")]
-        inside = f" (in {_dotted(parent)}, line {where.lines[parent]})" if parent and parent in where.lines else ""
+        inside = f" (in {dotted(parent)}, line {where.lines[parent]})" if parent and parent in where.lines else ""
         return [(None, f"{field}: required field is missing{inside}")]
     located = f"{field} (line {line})" if line is not None else field
     return [(line, f"{located}: {_reason(error, loc)}")]
 
 
-def _describe_all(errors: list[dict], where: _Where) -> list[str]:
+def _describe_all(errors: list[dict], where: Where) -> list[str]:
     """Every error in file order; a missing field is not reported when a misspelling of it was."""
     suggested = set()
     for e in errors:
@@ -979,12 +710,12 @@ def _describe_all(errors: list[dict], where: _Where) -> list[str]:
     return [text for _, text in parts]
 
 
-def _describe_issue(issue: _Issue, where: _Where) -> tuple[int | None, str]:
-    field, line = _dotted(issue.loc), _locate(issue.loc, where)
+def _describe_issue(issue: _Issue, where: Where) -> tuple[int | None, str]:
+    field, line = dotted(issue.loc), _locate(issue.loc, where)
     refs = []
     for loc in issue.see:
         ref_line = _locate(loc, where, exact=True)
-        refs.append(f"{_dotted(loc)}, line {ref_line}" if ref_line is not None else f"{_dotted(loc)}: not in the "
+        refs.append(f"{dotted(loc)}, line {ref_line}" if ref_line is not None else f"{dotted(loc)}: not in the "
                                                                                      f"file, the default")
     if issue.line_last:
         extra = [f"line {line}"] if line is not None else []
@@ -993,10 +724,6 @@ def _describe_issue(issue: _Issue, where: _Where) -> tuple[int | None, str]:
     return line, f"{located}: {issue.message}" + (f" (see {'; '.join(refs)})" if refs else "")
 
 
-def _joined(parts: list[str]) -> str:
-    shown = parts[:MAX_ERRORS_SHOWN]
-    more = len(parts) - len(shown)
-    return "; ".join(shown) + (f"; and {more} more" if more > 0 else "")
 
 
 def _toplevel_kind(data: Any) -> str:
@@ -1016,12 +743,12 @@ def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
     module's docstring for what is refused and why).
     """
     if isinstance(text, (bytes, bytearray)):
-        text = _decode(bytes(text), source)
+        text = decode_utf8(bytes(text), source)
     if len(text) > MAX_FILE_BYTES:
         raise ProblemError(f"{source}: has {len(text)} characters; problem files are limited to "
                            f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
     try:
-        data, where = _read_yaml(text)
+        data, where = read_yaml(text)
         if not isinstance(data, dict):
             raise ProblemError(f"the top level must be a mapping of keys (robot:, start:, goal:, ...), "
                                f"not {_toplevel_kind(data)}")
@@ -1031,31 +758,23 @@ def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
             problem = root.model_validate(data)
         except ValidationError as exc:
             try:
-                details = _joined(_describe_all(exc.errors(), where))
+                details = joined(_describe_all(exc.errors(), where))
             except Exception as bug:  # noqa: BLE001 - a bug here must still give the user one line
-                details = _joined([f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()])
+                details = joined([f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()])
                 details += f" (message formatting failed: {type(bug).__name__})"
             raise ProblemError(details) from None
         finally:
             _ROOT.reset(token)
     except ProblemError as exc:
-        raise ProblemError(_one_line(f"{source}: {exc}")) from None
+        raise ProblemError(one_line(f"{source}: {exc}")) from None
     except RecursionError:
-        raise ProblemError(_one_line(f"{source}: nested too deeply to read; refused")) from None
+        raise ProblemError(one_line(f"{source}: nested too deeply to read; refused")) from None
     if problem.name is None:
         stem = Path(source).stem if source != "<string>" else "problem"
         problem = problem.model_copy(update={"name": stem})
     return problem
 
 
-def _decode(data: bytes, source: str) -> str:
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
-        raise ProblemError(f"{source}: line {line}, column {column}: byte 0x{data[exc.start]:02x} is not UTF-8 text; "
-                           f"save the file as UTF-8") from None
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -1090,4 +809,4 @@ def load_problem(path: str | Path) -> Problem:
         raise ProblemError(f"{path}: permission denied") from None
     except OSError as exc:
         raise ProblemError(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    return parse_problem(_decode(data, str(path)), str(path))
+    return parse_problem(decode_utf8(data, str(path)), str(path))
