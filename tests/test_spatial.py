@@ -79,6 +79,8 @@ def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
     (("q_deg: [14.8, 9.9,", "q_deg: [94.8, 9.9,"), "start.q_deg.0 (line 27): joint arm_left_1_joint starts at 94.8 "
                                                    "deg, outside its URDF limits [-90, 30] deg"),
     (("rpy_deg: [-90, 0, -56]", "rpy_deg: [-90, 0]"), "goal.rpy_deg (line 31): has 2 values; expected 3"),
+    (("duration_s: 3.0", "duration_s: 3.0\nduration_bounds_s: [2.0, 1.0]"),
+     "duration_bounds_s (line 34): lower bound 2 s is not below the upper bound 1 s"),
     (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 34): obstacles are supported for planar "
                                                                      "arms only"),
 ])

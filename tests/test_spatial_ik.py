@@ -45,6 +45,13 @@ def random_q(model, rng):
     return rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
 
 
+def reachable_goals(model, frame, seed: int, count: int):
+    """``count`` (goal pose, start) pairs: the pose by FK of a random configuration, another random start."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield fk(model, frame, random_q(model, rng)), random_q(model, rng)
+
+
 def assert_solution(model, frame, q, position, rotation=None):
     """FK of ``q`` reaches the goal and ``q`` is within the joint limits."""
     assert q.shape == (model.nq,)
@@ -58,10 +65,7 @@ def assert_solution(model, frame, q, position, rotation=None):
 @pytest.mark.parametrize("arm", ARMS)
 def test_reaches_random_poses(arm):
     model, frame = ARMS[arm]()
-    rng = np.random.default_rng(7)
-    for _ in range(5):
-        goal = fk(model, frame, random_q(model, rng))
-        q_start = random_q(model, rng)
+    for goal, q_start in reachable_goals(model, frame, seed=7, count=5):
         solutions = spatial_ik(model, frame, goal.translation, goal.rotation, q_start)
         assert solutions
         for s in solutions:
@@ -76,10 +80,7 @@ def test_reaches_random_poses(arm):
 @pytest.mark.parametrize("arm", ARMS)
 def test_position_only(arm):
     model, frame = ARMS[arm]()
-    rng = np.random.default_rng(3)
-    for _ in range(3):
-        goal = fk(model, frame, random_q(model, rng))
-        q_start = random_q(model, rng)
+    for goal, q_start in reachable_goals(model, frame, seed=3, count=3):
         solutions = spatial_ik(model, frame, goal.translation, None, q_start, seeds=4)
         assert solutions
         for s in solutions:

@@ -405,36 +405,35 @@ def _path_exponents(hat_cases: list[dict]) -> dict:
             "intervals": sizes, **fits, "local_time_per_iteration": local}
 
 
-def _target_ratios(hat_cases: list[dict], arm: dict, exponents: dict) -> list[dict]:
+def _target(target: str, case: str, measured: float, limit: float) -> dict:
+    """One target row: the measured value against its limit (ratio ≤ 1 meets it)."""
+    return {"target": target, "case": case, "measured": measured, "limit": limit, "ratio": measured / limit}
+
+
+def _target_ratios(hat_cases: list[dict], arm: dict, arm_7dof: list[dict], exponents: dict) -> list[dict]:
     """Each applicable target with the measured value and the ratio measured / target (≤ 1 meets)."""
     rows = []
     by_n = {(c["path"], c["intervals"]): c for c in hat_cases}
     for path, prefix in (("ipopt", ""), ("fatrop", "fatrop_")):
         for n in (50, 400):
-            key = f"{prefix}solve_time_s_N{n}"
+            limit = TARGETS[f"{prefix}solve_time_s_N{n}"]
             if (path, n) in by_n:
                 case = by_n[path, n]
-                value = case["solve_time_s"]["median"]
-                rows.append({"target": f"hat_3r N={n} {path} solve time ≤ {TARGETS[key]:g} s", "case": case["id"],
-                             "measured": value, "limit": TARGETS[key], "ratio": value / TARGETS[key]})
+                rows.append(_target(f"hat_3r N={n} {path} solve time ≤ {limit:g} s", case["id"],
+                                    case["solve_time_s"]["median"], limit))
     for case in [c for c in hat_cases if c["path"] == PLAIN_PATH] + ([arm] if not arm.get("skipped") else []):
-        value = case["iterations"]["max"]
-        rows.append({"target": f"{case['id']} iterations ≤ {TARGETS['iterations']}", "case": case["id"],
-                     "measured": value, "limit": TARGETS["iterations"], "ratio": value / TARGETS["iterations"]})
+        limit = TARGETS["iterations"]
+        rows.append(_target(f"{case['id']} iterations ≤ {limit}", case["id"], case["iterations"]["max"], limit))
     for path, fits in exponents.items():
         p = fits.get("time_per_iteration")
         if p is not None:
             limit = TARGETS["time_per_iteration_exponent"]
-            rows.append({"target": f"{path} time/iteration growth ≤ N^{limit:g}", "case": f"hat_3r fit {path}",
-                         "measured": p, "limit": limit, "ratio": p / limit})
-    return rows
-
-
-def _arm_7dof_targets(cases: list[dict]) -> list[dict]:
+            rows.append(_target(f"{path} time/iteration growth ≤ N^{limit:g}", f"hat_3r fit {path}", p, limit))
     limit = TARGETS["arm_7dof_solve_time_s_N50"]
-    return [{"target": f"7-joint arm N={c['intervals']} {c['path']} solve time ≤ {limit:g} s", "case": c["id"],
-             "measured": c["solve_time_s"]["median"], "limit": limit, "ratio": c["solve_time_s"]["median"] / limit}
-            for c in cases if c["path"] == PLAIN_PATH or c["path"] == "fatrop"]
+    for case in arm_7dof:
+        rows.append(_target(f"7-joint arm N={case['intervals']} {case['path']} solve time ≤ {limit:g} s", case["id"],
+                            case["solve_time_s"]["median"], limit))
+    return rows
 
 
 def plain_path_ratios(cases: list[dict]) -> list[dict]:
@@ -520,7 +519,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
                    "solve_time_s": warm["solve_time_s"], "note": "first solve in the process, not counted"},
         "cases": cases,
         "fitted_exponents": exponents,
-        "targets": _target_ratios(hat_cases, arm, exponents) + _arm_7dof_targets(arm_7dof),
+        "targets": _target_ratios(hat_cases, arm, arm_7dof, exponents),
         "plain_path_ratios": plain_path_ratios(cases),
         "notes": [arm["note"]] if arm.get("skipped") else [],
         "total_time_s": None,

@@ -163,9 +163,8 @@ class Transcription:
             self._gap_closing_block()
         self._dynamics_blocks()
         self._limit_blocks()
-        _, _, oriented = goal_pose(problem, model)
         pose = pose_error(self.sym, problem.goal.frame, self.Q[:, -1], self.P["goal position"],
-                          self.P["goal rotation"], oriented, is_planar_z(model))
+                          self.P["goal rotation"], self.oriented, is_planar_z(model))
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
                                   "(m, or sin of the angle error)", "node", np.array([self.nodes - 1])))
         if path_constraints is not None:
@@ -180,7 +179,7 @@ class Transcription:
         derivatives and any compiled code then depend only on the model, the mesh and the
         scheme, and one solver serves a whole sweep (see ``solvers``). Bounds (start, limits)
         are the solver's inputs anyway."""
-        position, rotation, _ = goal_pose(self.problem, self.model)
+        position, rotation, self.oriented = goal_pose(self.problem, self.model)
         self.P = {"goal position": ca.SX.sym("goal_position", position.size), "goal rotation": ca.SX.sym("goal_rotation", 3, 3)}
         self.P_value = {"goal position": position, "goal rotation": rotation}
         if not self.free_time:
@@ -214,15 +213,13 @@ class Transcription:
         """q, v, a at every local point of every interval (lists of (n x N) arrays) and W =
         (q; v; a) at every node in time order, from the variables."""
         n, N, m = self.n, self.N, self.m
-        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
-        if not self.stagewise:
+        if self.stagewise:
+            local = [self.X[: 3 * n, :N]] + [self.U[3 * n * i : 3 * n * (i + 1), :] for i in range(m - 1)]
+            self.W = ca.horzcat(*[local[i][:, k] for k in range(N) for i in range(m - 1)], self.X[: 3 * n, N])
+        else:
             local = [self.W[:, sl] for sl in self.local]
-            self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
-            return
-        local = [self.X[: 3 * n, :N]] + [self.U[3 * n * i : 3 * n * (i + 1), :] for i in range(m - 1)]
+        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
         self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
-        columns = [local[i][:, k] for k in range(N) for i in range(m - 1)]
-        self.W = ca.horzcat(*columns, self.X[: 3 * n, N])
 
     def arrange(self, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
         """A numeric (3n x nodes) array (and a duration when it is free) as the variable vector.

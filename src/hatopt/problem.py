@@ -317,13 +317,7 @@ class Problem(Strict):
                    line_last=True)
             for loc, value in per_joint.items() if isinstance(value, list) and len(value) != n
         ]
-        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
-            issues.append(_Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
-                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
-        low, high = self.duration_bounds_s
-        if low >= high:
-            issues.append(_Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "
-                                                         f"{high:g} s"))
+        issues += self._goal_and_duration_issues()
         if issues:
             raise _Issues(issues)
 
@@ -349,6 +343,24 @@ class Problem(Strict):
         if issues:
             raise _Issues(issues)
         return self
+
+    def _goal_and_duration_issues(self) -> list[_Issue]:
+        """The checks every problem type shares: a hat to name as the goal frame, ordered duration bounds."""
+        issues = []
+        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
+            issues.append(_Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
+                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+        low, high = self.duration_bounds_s
+        if low >= high:
+            issues.append(_Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "
+                                                         f"{high:g} s"))
+        return issues
+
+    def _payload(self) -> Payload | None:
+        """The hat as a rigid body held by the gripper, or None without one (or a massless one)."""
+        hat = self.hat
+        return Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2)) if hat is not None and hat.mass_kg > 0 \
+            else None
 
     def _joint_array(self, value) -> np.ndarray:
         return np.broadcast_to(np.asarray(value, float), (self.robot.n_joints,)).copy()
@@ -388,10 +400,6 @@ class Problem(Strict):
 
     def build_model(self):
         """The problem's arm, hat and limits as one ``pinocchio.Model`` (see ``robots.planar_arm``)."""
-        hat = self.hat
-        payload = None
-        if hat is not None and hat.mass_kg > 0:
-            payload = Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2))
         robot = self.robot
         return planar_arm(
             robot.link_lengths_m,
@@ -403,7 +411,7 @@ class Problem(Strict):
             upper=self.upper_rad,
             velocity_limit=self.velocity_limit,
             effort_limit=self.torque_limit,
-            payload=payload,
+            payload=self._payload(),
             name=self.name or "problem",
         )
 
@@ -441,9 +449,7 @@ class SpatialProblem(Problem):
                                  line_last=True))
         if self.scene is not None:
             issues.append(_Issue(("scene",), "obstacles are supported for planar arms only (for now)"))
-        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
-            issues.append(_Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
-                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+        issues += self._goal_and_duration_issues()
         if issues:
             raise _Issues(issues)
         try:
@@ -473,10 +479,7 @@ class SpatialProblem(Problem):
 
     def build_model(self):
         """The arm cut out of the robot, with the hat at the tip frame (see ``robots.loaded_arm``)."""
-        hat = self.hat
-        payload = Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2)) if hat is not None and hat.mass_kg > 0 \
-            else None
-        return loaded_arm(self.robot.name, self.robot.joints, self.robot.tip_frame, payload)
+        return loaded_arm(self.robot.name, self.robot.joints, self.robot.tip_frame, self._payload())
 
     def _urdf_limit(self, name: str) -> np.ndarray:
         return np.asarray(getattr(self.build_model(), name), float)
