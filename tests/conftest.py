@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hatopt.diagnose import precheck
+from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import plan
 from hatopt.problem import load_problem
 

@@ -16,14 +16,15 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli, solved
-from hatopt import compiled, solvers
-from hatopt.baseline import plan_baseline
-from hatopt.collocation import Transcription
-from hatopt.diagnose import precheck
+from hatopt.planners import compiled
+from hatopt.planners import backends as solvers
+from hatopt.planners.baseline import plan_baseline
+from hatopt.planners.collocation import Transcription
+from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import baseline_duration
 from hatopt.problem import Solver, Transcription as Mesh, load_problem
-from hatopt.schemes import make_scheme
-from hatopt.solvers import solve_nlp
+from hatopt.planners.schemes import make_scheme
+from hatopt.planners.backends import solve_nlp
 
 HAT = ROOT / "problems" / "hat_3r.yaml"
 

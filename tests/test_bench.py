@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from hatopt import bench
+from benchmarks import bench
 
 
 def _positive(summary: dict) -> bool:

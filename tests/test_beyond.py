@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli, solved
-from hatopt.diagnose import precheck
-from hatopt.geometry import min_clearance_along
+from hatopt.checks.diagnose import precheck
+from hatopt.checks.geometry import min_clearance_along
 from hatopt.pipeline import plan, solve_problem
 from hatopt.problem import Refine, Transcription, load_problem
 

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hatopt.eom import (
+from hatopt.tutorial.eom import (
     AGREE_TOL,
     TwoLinkParams,
     closed_form_terms,
@@ -20,7 +20,7 @@ from hatopt.eom import (
     two_link_arm,
     velocity_coefficients,
 )
-from hatopt.robots import planar_arm
+from hatopt.model.robots import planar_arm
 
 N_STATES = 150
 

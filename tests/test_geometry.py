@@ -10,12 +10,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from hatopt.geometry import (
-    Box,
-    Capsule,
-    Circle,
+from hatopt.checks.geometry import (
     CoalScene,
-    Scene,
     clearance_constraints,
     clearance_function,
     coal_clearance,
@@ -27,10 +23,11 @@ from hatopt.geometry import (
     sd_lower_bound,
     smooth_pair_clearance,
 )
-from hatopt.ik import planar_ik
+from hatopt.planners.ik import planar_ik
+from hatopt.problem.obstacles import Box, Capsule, Circle, Scene
 from hatopt.problem import Hat
-from hatopt.robots import Payload, tutorial_arm
-from hatopt.symbolic import SymbolicModel
+from hatopt.model.robots import Payload, tutorial_arm
+from hatopt.model.symbolic import SymbolicModel
 from hatopt.trajectory import QuinticTrajectory
 
 HAT = Hat()  # brim 0.3 m, crown 0.16 x 0.1 m

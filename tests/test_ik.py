@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hatopt.ik import (
+from hatopt.planners.ik import (
     IKSolution,
     JointLimitError,
     UnreachableGoalError,
@@ -18,7 +18,7 @@ from hatopt.ik import (
     reach_annulus,
     select_branch,
 )
-from hatopt.robots import planar_arm, tutorial_arm
+from hatopt.model.robots import planar_arm, tutorial_arm
 
 TOL = 1e-9
 

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from conftest import ROOT
-from hatopt import report as report_module
+from hatopt.outputs import report as report_module
 from hatopt.pipeline import solve_problem
 from hatopt.problem import load_problem
 

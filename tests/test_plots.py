@@ -12,10 +12,10 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from hatopt import plots
-from hatopt.baseline import plan_baseline
+from hatopt.outputs import plots
+from hatopt.planners.baseline import plan_baseline
 from hatopt.problem import load_problem
-from hatopt.schemes import HermiteSimpson
+from hatopt.planners.schemes import HermiteSimpson
 from hatopt.trajectory import PolynomialTrajectory
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "hat_3r.yaml"

@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 
 from conftest import ROOT
 from hatopt.problem import Problem, ProblemError, parse_problem
-from hatopt.robots import Payload, planar_arm
-from hatopt.symbolic import SymbolicModel
+from hatopt.model.robots import Payload, planar_arm
+from hatopt.model.symbolic import SymbolicModel
 
 HAT_TEXT = (ROOT / "problems" / "hat_3r.yaml").read_text()
 HAT_DATA = yaml.safe_load(HAT_TEXT)

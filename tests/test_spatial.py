@@ -17,7 +17,7 @@ import pytest
 
 from conftest import ROOT, run_cli, solved
 from hatopt.problem import ProblemError, load_problem, parse_problem
-from hatopt.robots import _example_robot
+from hatopt.model.robots import _example_robot
 
 TALOS = ROOT / "problems" / "talos_hat.yaml"
 

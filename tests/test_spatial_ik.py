@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hatopt.ik import JointLimitError, UnreachableGoalError, select_branch
-from hatopt.spatial_ik import _outside_limits, _Task, spatial_ik
+from hatopt.planners.ik import JointLimitError, UnreachableGoalError, select_branch
+from hatopt.planners.spatial_ik import _outside_limits, _Task, spatial_ik
 
 TOL = 1e-8  # m and rad: what FK must confirm
 

@@ -8,8 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hatopt.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, loaded_arm, tutorial_arm
-from hatopt.symbolic import SymbolicModel
+from hatopt.model.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, loaded_arm, tutorial_arm
+from hatopt.model.symbolic import SymbolicModel
 
 N_STATES = 100
 TOL = 1e-10  # absolute, and relative for large values

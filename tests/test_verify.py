@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hatopt.schemes import HermiteSimpson
+from hatopt.planners.schemes import HermiteSimpson
 from hatopt.trajectory import PolynomialTrajectory
-from hatopt.verify import interval_defects, limit_violations, verify
+from hatopt.checks.verify import interval_defects, limit_violations, verify
 
 
 def _hermite_simpson_from(trajectory, n, torque_scale=1.0):

@@ -1,5 +1,5 @@
 """``python -m hatopt`` runs the command line (same as the ``hatopt`` script)."""
 
-from .cli import main
+from hatopt.cli import main
 
 main()

@@ -18,10 +18,10 @@ from rich.markup import escape
 from rich.table import Table
 from rich.text import Text
 
-from .ik import JointLimitError, UnreachableGoalError
-from .problem import ProblemError, load_problem
-from .pareto import DEFAULT_FACTOR, DEFAULT_POINTS
-from .report import duration_text, peak_torque_ratio
+from hatopt.planners.ik import JointLimitError, UnreachableGoalError
+from hatopt.problem import ProblemError, load_problem
+from hatopt.pareto import DEFAULT_FACTOR, DEFAULT_POINTS
+from hatopt.outputs.report import duration_text, peak_torque_ratio
 
 DEFAULT_OUT = Path("results")
 EXIT_FEASIBLE, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
@@ -68,8 +68,8 @@ def _summary(report: dict) -> Table:
 
 def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None) -> tuple[int, dict | None]:
     """Solve one problem file with a live iteration count; return (exit code, report)."""
-    from .pipeline import solve_problem
-    from .solvers import SolverOptionError
+    from hatopt.pipeline import solve_problem
+    from hatopt.planners.backends import SolverOptionError
 
     problem = _load(path, backend, compile)
     solver_name = problem.solver.backend.capitalize()
@@ -148,8 +148,8 @@ def solve(files, out_dir, plots, backend, compile_):
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
 def compare(files, out_dir, plots, backend, compile_):
     """Solve every problem in FILES and write OUT/comparison.md across problems and planners."""
-    from .files import write_text
-    from .report import comparison_markdown
+    from hatopt.outputs.files import write_text
+    from hatopt.outputs.report import comparison_markdown
 
     reports, codes = [], []
     with _interruptible():
@@ -174,8 +174,8 @@ def pareto(file, out_dir, points, factor):
     """Minimum time T*, then minimum effort at durations from T* to FACTOR x T*: OUT/NAME/pareto.*"""
     from rich.progress import Progress
 
-    from .diagnose import ImpossibleProblem
-    from .pareto import sweep, write_sweep
+    from hatopt.checks.diagnose import ImpossibleProblem
+    from hatopt.pareto import sweep, write_sweep
 
     problem = _load(file)
     with _interruptible(), Progress(console=err, transient=True) as progress:
@@ -202,8 +202,8 @@ def pareto(file, out_dir, points, factor):
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
 def workspace(file, out_dir):
     """Plot the valid workspace of FILE's arm: reachable set, brim-horizontal region, goal."""
-    from .baseline import goal_configurations
-    from .plots import plot_workspace
+    from hatopt.planners.baseline import goal_configurations
+    from hatopt.outputs.plots import plot_workspace
 
     problem = _load(file)
     if problem.spatial:
@@ -239,7 +239,7 @@ def validate(files, as_json):
 @click.option("--states", default=5, show_default=True, type=click.IntRange(1, 10_000))
 def eom(seed, states):
     """The tutorial's 2R equations of motion vs a consistent closed form vs Pinocchio."""
-    from .eom import report
+    from hatopt.tutorial.eom import report
 
     click.echo(report(seed=seed, n_states=states))
 
@@ -248,7 +248,15 @@ def eom(seed, states):
 @click.argument("args", nargs=-1, type=click.UNPROCESSED)
 def bench(args):
     """Benchmark build/solve times (--short, --repeats K, --out PATH; see benchmarks/)."""
-    from .bench import main as bench_main
+    try:
+        from benchmarks.bench import main as bench_main
+    except ImportError:  # the benchmark lives beside the library, in the project's checkout
+        if not (Path.cwd() / "benchmarks" / "bench.py").is_file():
+            err.print("error: hatopt bench runs from the project's checkout (its benchmarks/ folder); "
+                      "cd there first", soft_wrap=True)
+            sys.exit(EXIT_BAD_INPUT)
+        sys.path.insert(0, str(Path.cwd()))
+        from benchmarks.bench import main as bench_main
 
     sys.exit(bench_main(list(args)))
 

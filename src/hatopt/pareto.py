@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .diagnose import precheck
-from .files import atomic_path, write_text
-from .pipeline import plan
-from .plots import plt
-from .problem import Problem
+from hatopt.checks.diagnose import precheck
+from hatopt.outputs.files import atomic_path, write_text
+from hatopt.pipeline import plan
+from hatopt.outputs.plots import plt
+from hatopt.problem import Problem
 
 DEFAULT_POINTS = 8
 DEFAULT_FACTOR = 3.0

@@ -12,16 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .baseline import BaselinePlan, plan_baseline, quintic_min_duration
-from .collocation import CollocationResult, transcribe_and_solve
-from .diagnose import ImpossibleProblem, precheck
-from .geometry import clearance_function, min_clearance_along
-from .plots import plot_solution
-from .problem import Problem
-from .refine import solve_refined
-from .solvers import describe_status
-from .report import build_report, planner_entry, write_results
-from .verify import Verdict, verify
+from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
+from hatopt.planners.collocation import CollocationResult, transcribe_and_solve
+from hatopt.checks.diagnose import ImpossibleProblem, precheck
+from hatopt.checks.geometry import clearance_function, min_clearance_along
+from hatopt.outputs.plots import plot_solution
+from hatopt.problem import Problem
+from hatopt.planners.refine import solve_refined
+from hatopt.planners.backends import describe_status
+from hatopt.outputs.report import build_report, planner_entry, write_results
+from hatopt.checks.verify import Verdict, verify
 
 CLEARANCE_RATE_HZ = 1000.0  # coal checks the clearance at this rate over the whole motion
 CLEARANCE_TOL_M = 1e-6

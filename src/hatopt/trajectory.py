@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .schemes import interval_polynomials
+from hatopt.planners.schemes import interval_polynomials
 
 
 class Trajectory:

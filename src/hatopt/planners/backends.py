@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled_nlpsol, library_key
+from hatopt.planners.compiled import compiled_nlpsol, library_key
 
 # Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
 # Measured alternatives (iterations on hat_3r / weak_shoulder /

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .files import write_text
-from .trajectory import Trajectory
+from hatopt import __version__
+from hatopt.outputs.files import write_text
+from hatopt.trajectory import Trajectory
 
 CSV_SAMPLES_PER_INTERVAL = 10
 

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .ik import IKSolution, planar_ik, select_branch
-from .problem import Problem
-from .robots import is_planar_z
-from .spatial_ik import spatial_ik
-from .trajectory import QuinticTrajectory
+from hatopt.planners.ik import IKSolution, planar_ik, select_branch
+from hatopt.problem import Problem
+from hatopt.model.robots import is_planar_z
+from hatopt.planners.spatial_ik import spatial_ik
+from hatopt.trajectory import QuinticTrajectory
 
 
 @dataclass(frozen=True)

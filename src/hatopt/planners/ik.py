@@ -42,7 +42,7 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 
-from hatopt.robots import GRIPPER_FRAME, is_planar_z, link_lengths
+from hatopt.model.robots import GRIPPER_FRAME, is_planar_z, link_lengths
 
 ELBOW_UP = "elbow-up"
 ELBOW_DOWN = "elbow-down"

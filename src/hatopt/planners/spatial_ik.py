@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hatopt.ik import IKSolution, JointLimitError, UnreachableGoalError
+from hatopt.planners.ik import IKSolution, JointLimitError, UnreachableGoalError
 
 SAME_Q = 1e-6  # rad: solutions closer than this (max |dq|) are one solution
 _UNBOUNDED = 1e6  # rad: a limit beyond this is no limit when seeding

@@ -107,78 +107,25 @@ upright capsule for discs; and ``ComputeDistance`` keeps raw pointers to its sha
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Annotated, Literal
+from typing import TYPE_CHECKING
 
 import casadi
 import coal
 import numpy as np
 import pinocchio as pin
-from pydantic import Field, field_validator
 
-from .schema import NonNegative, Number, Positive, Strict
+from hatopt.problem.obstacles import Box, Circle, Scene
 
 if TYPE_CHECKING:  # the hat's dimensions come from the problem file; only its type is needed here
-    from .problem import Hat
-from .robots import GRIPPER_FRAME, is_planar_z, link_lengths
+    from hatopt.problem.schema import Hat
+from hatopt.model.robots import GRIPPER_FRAME, is_planar_z, link_lengths
 
 SMOOTHING_M = 1e-4  # eps of the smooth lower bounds (see the module docstring)
 COVER_MARGIN_FLOOR_M = 0.01  # interior samples are spaced as if the margin were at least this
 COVER_GRID_M = 5e-4  # grid of the numerical cover check
 
-_Point = tuple[Number, Number]
-_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
-
-
-# ----------------------------------------------------------------------------- schema
-
-
-class Circle(Strict):
-    """A disc in the world xy-plane (e.g. the head)."""
-
-    type: Literal["circle"] = "circle"
-    center_m: _Point
-    radius_m: Positive
-
-
-class Box(Strict):
-    """A rectangle ``size_m = (width along x, height along y)`` turned by ``angle_deg`` about z."""
-
-    type: Literal["box"] = "box"
-    center_m: _Point
-    size_m: tuple[Positive, Positive]
-    angle_deg: Number = 0.0
-
-
-class Capsule(Strict):
-    """All points within ``radius_m`` of the segment from ``a_m`` to ``b_m``."""
-
-    type: Literal["capsule"] = "capsule"
-    a_m: _Point
-    b_m: _Point
-    radius_m: Positive
-
-
-Shape = Annotated[Circle | Box | Capsule, Field(discriminator="type")]
-
-
-class Scene(Strict):
-    """Fixed obstacles and the clearance the robot and hat must keep from them."""
-
-    obstacles: dict[str, Shape] = Field(default_factory=dict)  # e.g. {"head": circle, "torso": box}
-    margin_m: NonNegative = 0.02  # required clearance between any moving body and any obstacle
-    link_radius_m: Positive = 0.025  # links are capsules of this radius
-    brim_thickness_m: Positive = 0.01
-
-    @field_validator("obstacles")
-    @classmethod
-    def _names(cls, value):
-        for name in value:
-            if not _NAME.match(name):
-                raise ValueError(f"obstacle name {name!r}: use letters, digits, '_', '-' or '.' only")
-        return value
 
 
 # ----------------------------------------------------------------------------- bodies
@@ -513,7 +460,7 @@ def _build_function(model, sym, scene, hat, full: bool):
 
 
 def _cached_function(model, scene, hat, sym, full: bool):
-    from .symbolic import SymbolicModel
+    from hatopt.model.symbolic import SymbolicModel
 
     _require_planar(model)
     key = (full, id(model), id(sym), scene.model_dump_json(), None if hat is None else hat.model_dump_json())

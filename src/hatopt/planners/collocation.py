@@ -45,13 +45,13 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from .baseline import goal_pose
-from .problem import Problem
-from .robots import is_planar_z
-from .solvers import solve_nlp
-from .symbolic import SymbolicModel
-from .schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
-from .trajectory import PolynomialTrajectory, Trajectory
+from hatopt.planners.baseline import goal_pose
+from hatopt.problem import Problem
+from hatopt.model.robots import is_planar_z
+from hatopt.planners.backends import solve_nlp
+from hatopt.model.symbolic import SymbolicModel
+from hatopt.planners.schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
+from hatopt.trajectory import PolynomialTrajectory, Trajectory
 
 @dataclass
 class CollocationResult:

@@ -25,9 +25,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .baseline import goal_pose
-from .problem import Problem
-from .trajectory import Trajectory
+from hatopt.planners.baseline import goal_pose
+from hatopt.problem import Problem
+from hatopt.trajectory import Trajectory
 
 
 @dataclass

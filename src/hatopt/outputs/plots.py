@@ -29,10 +29,10 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Polygon  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from .baseline import controls_orientation  # noqa: E402
-from .files import atomic_path  # noqa: E402
-from .ik import ELBOW_DOWN, ELBOW_UP, JointLimitError, UnreachableGoalError, planar_ik  # noqa: E402
-from .robots import GRIPPER_FRAME, link_lengths  # noqa: E402
+from hatopt.planners.baseline import controls_orientation  # noqa: E402
+from hatopt.outputs.files import atomic_path  # noqa: E402
+from hatopt.planners.ik import ELBOW_DOWN, ELBOW_UP, JointLimitError, UnreachableGoalError, planar_ik  # noqa: E402
+from hatopt.model.robots import GRIPPER_FRAME, link_lengths  # noqa: E402
 
 DPI = 120
 GIF_DPI = 72

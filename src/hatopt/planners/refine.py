@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .collocation import CollocationResult, transcribe_and_solve
-from .trajectory import Trajectory
-from .verify import worst_interval_gaps
+from hatopt.planners.collocation import CollocationResult, transcribe_and_solve
+from hatopt.trajectory import Trajectory
+from hatopt.checks.verify import worst_interval_gaps
 
 @dataclass
 class Refinement:

@@ -68,9 +68,9 @@ from pydantic import (
     model_validator,
 )
 
-from .geometry import Scene
-from .robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
-from .yaml_reader import (  # noqa: F401 - ProblemError and the limits stay importable from here
+from hatopt.problem.obstacles import Scene
+from hatopt.model.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
+from hatopt.problem.yaml_reader import (  # noqa: F401 - ProblemError and the limits stay importable from here
     MAX_ERRORS_SHOWN,
     MAX_FILE_BYTES,
     MAX_YAML_DEPTH,
@@ -85,7 +85,7 @@ from .yaml_reader import (  # noqa: F401 - ProblemError and the limits stay impo
     shown,
     Where,
 )
-from .schema import (  # noqa: F401 - re-exported: the schema's building blocks
+from hatopt.problem.types import (  # noqa: F401 - re-exported: the schema's building blocks
     Duration,
     Finite,
     Fraction,

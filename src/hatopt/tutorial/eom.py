@@ -48,7 +48,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from hatopt.robots import GRIPPER_FRAME, STANDARD_GRAVITY, is_planar_z, planar_arm
+from hatopt.model.robots import GRIPPER_FRAME, STANDARD_GRAVITY, is_planar_z, planar_arm
 
 #: The question-1 arm used by :func:`report`: link lengths and masses (the planar_arm
 #: defaults: 2.5 kg/m gives 1.0 kg and 0.75 kg), default uniform-rod inertias.

@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .baseline import goal_configurations
-from .ik import IKSolution
-from .problem import Problem
+from hatopt.planners.baseline import goal_configurations
+from hatopt.planners.ik import IKSolution
+from hatopt.problem import Problem
 
 
 class ImpossibleProblem(Exception):

@@ -1,0 +1,1 @@
+"""The benchmark (``hatopt bench``): timings of every solver path against a plain reference."""
