@@ -50,6 +50,8 @@ import os
 import platform
 import subprocess
 import sys
+
+from hatopt.planners.backends import BACKENDS
 import tempfile
 import time
 from pathlib import Path
@@ -83,10 +85,11 @@ TARGETS = {
 }
 ARM_7DOF_FILE = Path("problems") / "talos_hat.yaml"
 ARM_7DOF_INTERVALS = 50
+
 PLAIN_PATH = "ipopt"  # SX functions, interpreted, Ipopt with hatopt's default options: the reference
 # the solver paths timed on every hat case, and (full mode) the compiled ones at N = 50
-PATHS = ("ipopt", "fatrop")
-COMPILED_PATHS = ("ipopt+compiled", "fatrop+compiled")
+PATHS = tuple(BACKENDS)  # every registered solver backend
+COMPILED_PATHS = tuple(f"{name}+compiled" for name in BACKENDS)
 COMPILED_INTERVALS = 50
 
 
@@ -182,7 +185,7 @@ def with_path(problem, path: str):
     """``problem`` solved along a path: "ipopt" or "fatrop", "+compiled" for compiled functions."""
     backend, _, compiled = path.partition("+")
     return problem.model_copy(update={"solver": problem.solver.model_copy(
-        update={"backend": backend, "compile": bool(compiled), "ipopt": {}, "fatrop": {}})})
+        update={"backend": backend, "compile": bool(compiled), **{name: {} for name in BACKENDS}})})
 
 
 def solve_once(problem, fresh: bool = True) -> dict:
@@ -197,16 +200,18 @@ def solve_once(problem, fresh: bool = True) -> dict:
     from hatopt.checks.diagnose import precheck
     from hatopt.pipeline import baseline_duration
     from hatopt.planners.backends import forget_solvers
+    from hatopt.task import resolve
 
     if fresh:
         forget_solvers()
     gc.collect()
     t0 = time.perf_counter()
-    model = problem.build_model()
-    goal = precheck(problem, model)
-    baseline = plan_baseline(problem, model, goal, baseline_duration(problem, model, goal)[0])
+    task = resolve(problem)
+    model = task.model
+    goal = precheck(task)
+    baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
     prep = time.perf_counter() - t0
-    result = transcribe_and_solve(problem, model, baseline.trajectory)
+    result = transcribe_and_solve(task, baseline.trajectory)
     split = _split(result.stats)
     iterations = int(result.iterations)
     return {
@@ -308,10 +313,11 @@ def _arm_2r_problem():
 def _arm_2r_case(repeats: int, progress) -> dict:
     """The 2R case through the pipeline, or a skip note saying why it cannot go through."""
     from hatopt.planners.baseline import plan_baseline
+    from hatopt.task import resolve
 
     problem = _arm_2r_problem()
     try:
-        plan_baseline(problem, problem.build_model())
+        plan_baseline(resolve(problem))
     except ValueError as exc:
         note = (f"skipped: the pipeline cannot plan a 2-joint arm as-is. baseline.goal_configurations "
                 f"passes goal.orientation_deg (required by the schema) to ik.planar_ik, which refuses an "
@@ -325,7 +331,7 @@ def _arm_2r_case(repeats: int, progress) -> dict:
 
 def _arm_7dof_cases(hat_file: Path, repeats: int, paths, progress) -> list[dict]:
     """Talos's 7-joint left arm (problems/talos_hat.yaml) at N = 50, on each of ``paths``."""
-    from hatopt.problem import Transcription, load_problem
+    from hatopt.problem import Discretisation as Transcription, load_problem
 
     problem = load_problem(hat_file.parents[1] / ARM_7DOF_FILE)
     problem = problem.model_copy(update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
@@ -334,13 +340,14 @@ def _arm_7dof_cases(hat_file: Path, repeats: int, paths, progress) -> list[dict]
 
 def _verify_case(problem, model, trajectory, repeats: int, progress) -> dict:
     from hatopt.checks.verify import verify
+    from hatopt.task import resolve
 
     times, feasible = [], None
     for k in range(repeats):
         progress(f"verify N={problem.transcription.intervals}: run {k + 1}/{repeats}")
         gc.collect()
         t0 = time.perf_counter()
-        verdict = verify(problem, model, trajectory)
+        verdict = verify(resolve(problem, model), trajectory)
         times.append(time.perf_counter() - t0)
         feasible = bool(verdict.feasible)
     return {"id": f"verify/{problem.name}/N={problem.transcription.intervals}", "kind": "verify",
@@ -455,7 +462,7 @@ def plain_path_ratios(cases: list[dict]) -> list[dict]:
 
 def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     """Run the benchmark, write ``out`` (JSON, atomically) and return what it holds."""
-    from hatopt.problem import Transcription, load_problem
+    from hatopt.problem import Discretisation as Transcription, load_problem
 
     if repeats < 1:
         raise ValueError(f"repeats must be at least 1, got {repeats}")

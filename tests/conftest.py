@@ -11,6 +11,7 @@ import pytest
 from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import plan
 from hatopt.problem import load_problem
+from hatopt.task import resolve
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = sorted((ROOT / "problems").glob("*.yaml"))
@@ -21,8 +22,9 @@ class Solved:
 
     def __init__(self, problem):
         self.problem = problem
-        self.model = problem.build_model()
-        plans = plan(problem, self.model, precheck(problem, self.model))
+        self.task = resolve(problem)
+        self.model = self.task.model
+        plans = plan(self.task, precheck(self.task))
         self.baseline, self.result = plans.baseline, plans.result
         self.baseline_verdict, self.verdict = plans.baseline_verdict, plans.verdict
         self.extra = plans.extra

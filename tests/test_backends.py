@@ -22,7 +22,9 @@ from hatopt.planners.baseline import plan_baseline
 from hatopt.planners.collocation import Transcription
 from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import baseline_duration
-from hatopt.problem import Solver, Transcription as Mesh, load_problem
+from hatopt.planners.layouts import LAYOUTS
+from hatopt.problem import Discretisation as Mesh, Solver, load_problem
+from hatopt.task import resolve
 from hatopt.planners.schemes import make_scheme
 from hatopt.planners.backends import solve_nlp
 
@@ -68,12 +70,12 @@ def _nlp(stagewise: bool, intervals: int = 10, goal=None, duration=None):
     if goal is not None:
         problem = problem.model_copy(update={"goal": problem.goal.model_copy(update={"position_m": goal}),
                                              "duration_s": duration})
-    model = problem.build_model()
-    goal = precheck(problem, model)
-    baseline = plan_baseline(problem, model, goal, baseline_duration(problem, model, goal)[0])
+    task = resolve(problem)
+    goal = precheck(task)
+    baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
     scheme = make_scheme("hermite-simpson")
-    return Transcription(problem, model, scheme, np.full(intervals, 1 / intervals), baseline.trajectory,
-                         stagewise=stagewise)
+    return Transcription(task, scheme, np.full(intervals, 1 / intervals), baseline.trajectory,
+                         layout=LAYOUTS["stagewise" if stagewise else "plain"])
 
 
 def test_the_stagewise_layout_is_the_same_nlp():

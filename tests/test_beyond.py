@@ -11,7 +11,8 @@ from conftest import ROOT, run_cli, solved
 from hatopt.checks.diagnose import precheck
 from hatopt.checks.geometry import min_clearance_along
 from hatopt.pipeline import plan, solve_problem
-from hatopt.problem import Refine, Transcription, load_problem
+from hatopt.problem import Discretisation as Transcription, Refine, load_problem
+from hatopt.task import resolve
 
 HAT = ROOT / "problems" / "hat_3r.yaml"
 
@@ -22,8 +23,8 @@ def _variant(path=HAT, **updates):
 
 
 def _solve(problem):
-    model = problem.build_model()
-    return plan(problem, model, precheck(problem, model))
+    task = resolve(problem)
+    return plan(task, precheck(task))
 
 
 def test_every_transcription_converges_to_the_same_optimal_effort():

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import PROBLEMS, ROOT, solved
-from hatopt.problem import Transcription
+from hatopt.problem import Discretisation as Transcription
 
 
 def test_quintic_boundary_conditions_and_goal_pose(hat_3r):
@@ -49,7 +49,7 @@ def test_optimum_is_feasible_and_beats_a_feasible_baseline(path):
     tol = run.problem.verify.limit_rel_tol
     assert np.all(np.array(verdict.peak_torque) <= np.array(verdict.torque_limit) * (1 + tol))
     assert np.all(np.array(verdict.peak_velocity) <= np.array(verdict.velocity_limit) * (1 + tol))
-    if run.problem.duration_free:  # minimum time: at least as fast as the time-scaled quintic
+    if run.task.free_time:  # minimum time: at least as fast as the time-scaled quintic
         assert verdict.duration_s <= run.baseline_verdict.duration_s
     elif run.baseline_verdict.feasible:
         assert verdict.effort <= run.baseline_verdict.effort

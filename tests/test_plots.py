@@ -15,6 +15,7 @@ from PIL import Image
 from hatopt.outputs import plots
 from hatopt.planners.baseline import plan_baseline
 from hatopt.problem import load_problem
+from hatopt.task import resolve
 from hatopt.planners.schemes import HermiteSimpson
 from hatopt.trajectory import PolynomialTrajectory
 
@@ -26,8 +27,9 @@ PNGS = ("workspace.png", "joints.png", "torques.png", "snapshots.png")
 def setup():
     problem = load_problem(PROBLEM)
     problem = problem.model_copy(update={"transcription": problem.transcription.model_copy(update={"intervals": 10})})
-    model = problem.build_model()
-    plan = plan_baseline(problem, model)
+    task = resolve(problem)
+    model = task.model
+    plan = plan_baseline(task)
     base = plan.trajectory
     # A collocation-shaped plan without running Ipopt: the baseline at knots and midpoints,
     # torques scaled up so that the torque plot has limit violations to shade.
@@ -35,13 +37,13 @@ def setup():
     s = base.sample(t)
     other = PolynomialTrajectory.from_nodes(HermiteSimpson(), base.knots.copy(), s["q"].T, s["v"].T, s["a"].T,
                                             1.8 * s["tau"].T)
-    return problem, model, plan, {"baseline": base, "collocation": other}
+    return task, model, plan, {"baseline": base, "collocation": other}
 
 
 def test_plot_solution_writes_valid_images(setup, tmp_path):
-    problem, model, plan, trajectories = setup
+    task, model, plan, trajectories = setup
     plt.close("all")
-    files = plots.plot_solution(problem, model, tmp_path, trajectories, plan.ik_solutions)
+    files = plots.plot_solution(task, tmp_path, trajectories, plan.ik_solutions)
     assert [f.name for f in files] == [*PNGS, "animation.gif"]
     for name in PNGS:
         path = tmp_path / name
@@ -62,23 +64,24 @@ def test_plot_solution_writes_valid_images(setup, tmp_path):
 
 
 def test_orientation_mask_contains_goal_and_not_far_points(setup):
-    problem, model, _, _ = setup
+    task, model, _, _ = setup
+    problem = task.problem
     xs = np.linspace(-1.0, 1.0, 201)  # 1 cm cells; the goal (0, 0.5) lies on a grid node
-    mask = plots.orientation_mask(model, xs, xs, problem.goal_angle_rad)
+    mask = plots.orientation_mask(model, xs, xs, task.goal.angle_rad)
     gx, gy = problem.goal.position_m
     assert mask[np.argmin(abs(xs - gy)), np.argmin(abs(xs - gx))]
     assert not mask[np.argmin(abs(xs - 0.95)), np.argmin(abs(xs - 0.95))]  # beyond the arm's 0.8 m reach
     # gripper at the shoulder: the wrist point 0.1 m away needs a folded elbow (q2 = 180°, limit 150°)
     assert not mask[np.argmin(abs(xs - 0.0)), np.argmin(abs(xs - 0.0))]
-    far = plots.orientation_mask(model, [5.0], [5.0], problem.goal_angle_rad)
+    far = plots.orientation_mask(model, [5.0], [5.0], task.goal.angle_rad)
     assert not far.any()
 
 
 def test_orientation_mask_agrees_with_planar_ik(setup):
-    problem, model, _, _ = setup
+    task, model, _, _ = setup
     xs = np.linspace(-0.83, 0.81, 29)
     ys = np.linspace(-0.79, 0.85, 29)
-    for angle in (problem.goal_angle_rad, 0.3):
+    for angle in (task.goal.angle_rad, 0.3):
         fast = plots.orientation_mask(model, xs, ys, angle)
         exact = plots.orientation_mask(model, xs, ys, angle, exact=True)
         assert exact.any() and (~exact).any()

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import ROOT
-from hatopt.problem import Problem, ProblemError, parse_problem
+from hatopt.problem import FreeDuration, Problem, ProblemError, parse_problem
 from hatopt.model.robots import Payload, planar_arm
 from hatopt.model.symbolic import SymbolicModel
 
@@ -157,7 +157,7 @@ def test_a_numeric_field_validates_or_is_named_in_the_refusal(path, value):
         return
     got = _get(problem, path)
     if path == ("duration_s",) and value == "free":  # the one word a numeric field takes
-        assert got == "free" and problem.duration_free
+        assert got == "free" and isinstance(problem.duration, FreeDuration)
         return
     if isinstance(value, str):  # dumped unquoted when PyYAML sees no number (e.g. 1E0); hatopt reads it as one
         assert got == float(value), (field, value, got)

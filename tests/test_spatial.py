@@ -44,7 +44,7 @@ def test_final_pose_measured_on_the_full_robot(talos):
     pin.framesForwardKinematics(full, data, q)
     placement = data.oMf[full.getFrameId("gripper_left_base_link")]
     assert np.allclose(placement.translation, talos.problem.goal.position_m, atol=1e-6)
-    assert np.linalg.norm(pin.log3(talos.problem.goal_rotation.T @ placement.rotation)) < 1e-6
+    assert np.linalg.norm(pin.log3(talos.task.goal.rotation.T @ placement.rotation)) < 1e-6
     # the goal as written: the gripper's y axis straight down, its x axis (along the brim) horizontal
     assert np.allclose(placement.rotation[:, 1], [0, 0, -1], atol=1e-6) and abs(placement.rotation[2, 0]) < 1e-6
 
@@ -103,7 +103,7 @@ def test_an_unreachable_spatial_goal_is_reported_before_any_solver(tmp_path):
 
 def test_the_shipped_spatial_problem_loads_as_one():
     problem = load_problem(TALOS)
-    assert problem.spatial and problem.robot.n_joints == 7
+    assert not problem.robot.planar and problem.robot.n_joints == 7
 
 
 def test_the_planar_workspace_command_refuses_a_3d_arm_in_one_line(tmp_path):

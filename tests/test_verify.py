@@ -7,6 +7,7 @@ import numpy as np
 from hatopt.planners.schemes import HermiteSimpson
 from hatopt.trajectory import PolynomialTrajectory
 from hatopt.checks.verify import interval_defects, limit_violations, verify
+from hatopt.task import resolve
 
 
 def _hermite_simpson_from(trajectory, n, torque_scale=1.0):
@@ -21,7 +22,7 @@ def test_reintegration_accepts_consistent_torques_and_rejects_wrong_ones(hat_3r)
     gaps_q, gaps_v = interval_defects(hat_3r.model, exact, 1e-3)
     assert max(gaps_q.max(), gaps_v.max()) < 1e-5
     wrong = _hermite_simpson_from(hat_3r.baseline.trajectory, 50, torque_scale=1.05)
-    verdict = verify(hat_3r.problem, hat_3r.model, wrong)
+    verdict = verify(hat_3r.task, wrong)
     assert not verdict.feasible
     assert any(v.startswith("dynamics: re-integration gap") for v in verdict.violations)
     assert verdict.max_interval_defect_v_rad_s > 1e-3
@@ -46,7 +47,7 @@ def test_limit_violation_is_grouped_into_one_named_span():
 def test_missed_goal_is_reported(hat_3r):
     goal = hat_3r.problem.goal.model_copy(update={"position_m": (0.0, 0.49)})
     problem = hat_3r.problem.model_copy(update={"goal": goal})
-    verdict = verify(problem, hat_3r.model, hat_3r.result.trajectory)
+    verdict = verify(resolve(problem, hat_3r.model), hat_3r.result.trajectory)
     assert not verdict.feasible
     assert abs(verdict.final_position_error_m - 0.01) < 1e-6
     assert any("final pose" in v for v in verdict.violations)

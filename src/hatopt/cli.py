@@ -19,7 +19,8 @@ from rich.table import Table
 from rich.text import Text
 
 from hatopt.planners.ik import JointLimitError, UnreachableGoalError
-from hatopt.problem import ProblemError, load_problem
+from hatopt.planners.backends import BACKENDS
+from hatopt.problem import FixedDuration, ProblemError, load_problem
 from hatopt.pareto import DEFAULT_FACTOR, DEFAULT_POINTS
 from hatopt.outputs.report import duration_text, peak_torque_ratio
 
@@ -45,7 +46,7 @@ def _load(path: str, backend: str | None = None, compile: bool | None = None):
     update = {}
     if backend is not None and backend != problem.solver.backend:
         # the file's options belong to its own backend; the other one starts from its defaults
-        update.update(backend=backend, ipopt={}, fatrop={})
+        update.update(backend=backend, **{name: {} for name in BACKENDS})
     if compile is not None:
         update["compile"] = compile
     return problem.model_copy(update={"solver": problem.solver.model_copy(update=update)}) if update else problem
@@ -72,7 +73,7 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     from hatopt.planners.backends import SolverOptionError
 
     problem = _load(path, backend, compile)
-    solver_name = problem.solver.backend.capitalize()
+    solver_name = BACKENDS[problem.solver.backend].label
     building = "building the NLP" + (" (and compiling it, once per problem: about a minute)" if problem.solver.compile else "")
     with err.status(f"{problem.name}: {building}…") as status:
         def on_iteration(k: int) -> None:
@@ -122,12 +123,17 @@ def main():
     """Plan a robot arm's hat placement: IK + quintic baseline vs direct-collocation optimum."""
 
 
+def _duration_words(problem) -> str:
+    duration = problem.duration
+    return f"{duration.seconds:g} s" if isinstance(duration, FixedDuration) else "free"
+
+
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False),
               help="Write results into OUT/NAME/.")
 @click.option("--plots/--no-plots", default=True, show_default=True, help="Write the PNG plots and GIF.")
-@click.option("--backend", type=click.Choice(["ipopt", "fatrop"]), default=None,
+@click.option("--backend", type=click.Choice(list(BACKENDS)), default=None,
               help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
@@ -138,11 +144,16 @@ def solve(files, out_dir, plots, backend, compile_):
     sys.exit(max(codes))
 
 
+def _duration_words(problem) -> str:
+    duration = problem.duration
+    return f"{duration.seconds:g} s" if isinstance(duration, FixedDuration) else "free"
+
+
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
 @click.option("--plots/--no-plots", default=False, show_default=True)
-@click.option("--backend", type=click.Choice(["ipopt", "fatrop"]), default=None,
+@click.option("--backend", type=click.Choice(list(BACKENDS)), default=None,
               help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
@@ -202,22 +213,28 @@ def pareto(file, out_dir, points, factor):
 @click.option("--out", "out_dir", default=str(DEFAULT_OUT), show_default=True, type=click.Path(file_okay=False))
 def workspace(file, out_dir):
     """Plot the valid workspace of FILE's arm: reachable set, brim-horizontal region, goal."""
-    from hatopt.planners.baseline import goal_configurations
     from hatopt.outputs.plots import plot_workspace
+    from hatopt.planners.goal_ik import goal_configurations
+    from hatopt.task import resolve
 
     problem = _load(file)
-    if problem.spatial:
+    if not problem.robot.planar:
         err.print(f"error: {file}: the workspace plot is drawn for planar arms; for an arm in 3-D, "
                   "`hatopt solve` draws the gripper's path (path3d.png)", soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
-    model = problem.build_model()
+    task = resolve(problem)
     try:
-        _, solutions = goal_configurations(problem, model)
+        _, solutions = goal_configurations(task)
     except (UnreachableGoalError, JointLimitError) as exc:
         err.print(f"note: {exc}", soft_wrap=True)
         solutions = []
-    path = plot_workspace(problem, model, Path(out_dir) / problem.name / "workspace.png", solutions)
+    path = plot_workspace(task, Path(out_dir) / problem.name / "workspace.png", solutions)
     out.print(f"wrote {path}")
+
+
+def _duration_words(problem) -> str:
+    duration = problem.duration
+    return f"{duration.seconds:g} s" if isinstance(duration, FixedDuration) else "free"
 
 
 @main.command()
@@ -231,7 +248,7 @@ def validate(files, as_json):
             out.print_json(json.dumps(problem.model_dump(mode="json")))
         else:
             out.print(f"{f}: ok ({problem.robot.n_joints} joints, {problem.transcription.intervals} intervals, "
-                      f"duration {problem.duration_s if problem.duration_free else f'{problem.duration_s:g} s'})")
+                      f"duration {_duration_words(problem)})")
 
 
 @main.command()

@@ -17,6 +17,7 @@ from hatopt.outputs.files import atomic_path, write_text
 from hatopt.pipeline import plan
 from hatopt.outputs.plots import plt
 from hatopt.problem import Problem
+from hatopt.task import resolve
 
 DEFAULT_POINTS = 8
 DEFAULT_FACTOR = 3.0
@@ -24,18 +25,17 @@ DEFAULT_FACTOR = 3.0
 
 def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAULT_FACTOR, on_point=None) -> dict:
     """T* and the minimum effort at ``points`` durations in [T*, factor·T*] (geometric spacing)."""
-    model = problem.build_model()
-    free = problem.model_copy(update={"duration_s": "free"})
-    goal = precheck(free, model)
-    fastest = plan(free, model, goal)
+    free = resolve(problem.model_copy(update={"duration_s": "free"}))
+    goal = precheck(free)
+    fastest = plan(free, goal)
     if not fastest.result.success:
         raise RuntimeError(f"the minimum-time problem did not solve: {fastest.result.status}")
     t_star = fastest.result.duration_s
     rows = []
     # just above T* the fixed-time problem is barely feasible; start the sweep a hair above it
     for i, duration in enumerate(t_star * np.geomspace(1.01, factor, points)):
-        fixed = problem.model_copy(update={"duration_s": float(duration)})
-        run = plan(fixed, model, goal, judge_baseline=False)  # warm-started from the baseline, as `hatopt solve`
+        fixed = free.with_problem(problem.model_copy(update={"duration_s": float(duration)}))
+        run = plan(fixed, goal, judge_baseline=False)  # warm-started from the baseline, as `hatopt solve`
         rows.append({"duration_s": float(duration), "effort": run.verdict.effort, "feasible": run.verdict.feasible,
                      "iterations": run.result.iterations, "solver_status": run.result.status})
         if on_point is not None:

@@ -10,21 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
-from hatopt.planners.collocation import CollocationResult, transcribe_and_solve
 from hatopt.checks.diagnose import ImpossibleProblem, precheck
-from hatopt.checks.geometry import clearance_function, min_clearance_along
+from hatopt.checks.geometry import clearance_function
+from hatopt.checks.verify import SolverOutcome, Verdict, verify
 from hatopt.outputs.plots import plot_solution
-from hatopt.problem import Problem
-from hatopt.planners.refine import solve_refined
-from hatopt.planners.backends import describe_status
 from hatopt.outputs.report import build_report, planner_entry, write_results
-from hatopt.checks.verify import Verdict, verify
+from hatopt.planners.backends import BACKENDS
+from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
+from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
+from hatopt.planners.refine import solve_refined
+from hatopt.problem import Problem
+from hatopt.task import Task, resolve
 
-CLEARANCE_RATE_HZ = 1000.0  # coal checks the clearance at this rate over the whole motion
-CLEARANCE_TOL_M = 1e-6
 # The optimiser imposes the clearance at the nodes only and keeps this much beyond the margin
 # there, so that between the nodes (seen by the 1 kHz coal check) it stays above the margin.
 # Imposing it also at interior points instead costs 4x per iteration (12x12 Hessian blocks);
@@ -44,92 +41,82 @@ class Outcome:
         return bool(self.report["planners"].get("collocation", {}).get("feasible", False))
 
 
-def path_constraints(problem: Problem, model):
-    """The problem's collision-avoidance constraints: (CasADi function of q, names, lower bound), or None."""
-    if problem.scene is None:
+def path_constraint(task: Task) -> PathConstraint | None:
+    """The task's collision-avoidance constraints for the optimiser, or None without a scene."""
+    if task.scene is None:
         return None
-    return (*clearance_function(model, problem.scene, problem.hat), CLEARANCE_GUARD_M)
+    function, names = clearance_function(task.model, task.scene, task.hat)
+    return PathConstraint(function, names, CLEARANCE_GUARD_M)
 
 
-def baseline_duration(problem: Problem, model, goal) -> tuple[float, float | None]:
+def baseline_duration(task: Task, goal) -> tuple[float, float | None]:
     """Duration of the baseline: the file's, or for a free duration the shortest at which the
     time-scaled quintic keeps every limit (the upper bound when none does)."""
-    if not problem.duration_free:
-        return float(problem.duration_s), None
-    shortest = quintic_min_duration(model, problem.q_start, goal[0].q, problem.duration_bounds_s)
-    return (shortest if shortest is not None else problem.duration_bounds_s[1]), shortest
+    if not task.free_time:
+        return task.duration.seconds, None
+    bounds = task.duration.bounds_s
+    shortest = quintic_min_duration(task.model, task.q_start, goal[0].q, bounds)
+    return (shortest if shortest is not None else bounds[1]), shortest
 
 
-def check_clearance(problem: Problem, model, trajectory, verdict) -> None:
-    """Add the coal clearance of ``trajectory`` (and a violation below the margin) to ``verdict``."""
-    if problem.scene is None:
-        return
-    found = min_clearance_along(model, problem.scene, problem.hat, trajectory, rate_hz=CLEARANCE_RATE_HZ)
-    if not np.isfinite(found["min_clearance_m"]):  # a scene without obstacles: nothing to clear
-        return
-    verdict.min_clearance_m = found["min_clearance_m"]
-    margin = problem.scene.margin_m
-    if found["min_clearance_m"] < margin - CLEARANCE_TOL_M:
-        verdict.feasible = False
-        verdict.violations.append(
-            f"clearance: {found['pair']} {found['min_clearance_m'] * 1000:.1f} mm apart at {found['time_s']:.3f} s, "
-            f"below the {margin * 1000:g} mm margin"
-        )
+def solver_outcome(result: CollocationResult) -> SolverOutcome:
+    """How the optimiser's solve ended, in words, for the verdict."""
+    backend = BACKENDS[result.backend]
+    return SolverOutcome(result.success, f"{backend.label} stopped with {backend.describe(result.status)}",
+                         result.constraint_violations)
 
 
 @dataclass
 class Plans:
-    """Both planners' plans for one problem, with their verdicts and the report's extra sections."""
+    """Both planners' plans for one task, with their verdicts and the report's extra sections."""
 
-    model: object
+    task: Task
     baseline: BaselinePlan
     result: CollocationResult
     baseline_verdict: Verdict | None  # None when the caller did not ask for it (see plan)
     verdict: Verdict
     extra: dict
 
+    @property
+    def model(self):
+        return self.task.model
 
-def plan(problem: Problem, model, goal, on_iteration=None, judge_baseline: bool = True) -> Plans:
-    """Run both planners on ``problem`` (goal: from :func:`~hatopt.diagnose.precheck`) and verify
+
+def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True) -> Plans:
+    """Run both planners on ``task`` (goal: from :func:`~hatopt.checks.diagnose.precheck`) and verify
     both; with ``judge_baseline=False`` the baseline only warm-starts the optimiser (sweeps)."""
-    duration, shortest_quintic = baseline_duration(problem, model, goal)
-    baseline = plan_baseline(problem, model, goal, duration)
-    constraints = path_constraints(problem, model)
+    problem = task.problem
+    duration, shortest_quintic = baseline_duration(task, goal)
+    baseline = plan_baseline(task, goal, duration)
+    constraint = path_constraint(task)
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
     if problem.refine is not None:
         refine = problem.refine
-        refined = solve_refined(problem, model, baseline.trajectory, refine.tolerance, refine.max_rounds,
-                                refine.max_intervals, on_iteration, constraints)
+        refined = solve_refined(task, baseline.trajectory, refine.tolerance, refine.max_rounds,
+                                refine.max_intervals, on_iteration, constraint)
         result = refined.result
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
                                "rounds": refined.history}
     else:
-        result = transcribe_and_solve(problem, model, baseline.trajectory, on_iteration, path_constraints=constraints)
+        result = transcribe_and_solve(task, baseline.trajectory, on_iteration, path_constraint=constraint)
 
-    baseline_verdict = verify(problem, model, baseline.trajectory) if judge_baseline else None
-    verdict = verify(problem, model, result.trajectory)
-    if judge_baseline:
-        check_clearance(problem, model, baseline.trajectory, baseline_verdict)
-    check_clearance(problem, model, result.trajectory, verdict)
-    if not result.success:
-        verdict.feasible = False
-        verdict.violations[:0] = [f"solver: {problem.solver.backend.capitalize()} stopped with {describe_status(result.status)}"] + [
-            f"last iterate: {v}" for v in result.constraint_violations]
-    if problem.duration_free:
+    baseline_verdict = verify(task, baseline.trajectory) if judge_baseline else None
+    verdict = verify(task, result.trajectory, solver_outcome(result))
+    if task.free_time:
         extra["minimum_time"] = minimum_time_summary(result, shortest_quintic)
-    return Plans(model, baseline, result, baseline_verdict, verdict, extra)
+    return Plans(task, baseline, result, baseline_verdict, verdict, extra)
 
 
 def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True) -> Outcome:
     """Plan ``problem`` with both planners, verify both, write everything to ``out_dir/NAME``."""
-    model = problem.build_model()
+    task = resolve(problem)
     folder = Path(out_dir) / problem.name
     try:
-        goal = precheck(problem, model)
+        goal = precheck(task)
     except ImpossibleProblem as exc:
         report = build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons})
         return Outcome(report, folder, write_results(folder, report, {}))
-    plans = plan(problem, model, goal, on_iteration)
+    plans = plan(task, goal, on_iteration)
     result = plans.result
     planners = {
         "baseline": planner_entry(plans.baseline_verdict, {
@@ -139,7 +126,7 @@ def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=Non
         "collocation": planner_entry(plans.verdict, {
             "solve_time_s": result.solve_time_s, "build_time_s": result.build_time_s,
             "iterations": result.iterations, "solver_status": result.status,
-            "solver_backend": problem.solver.backend,
+            "solver_backend": result.backend,
             **({"compiled_code": result.compiled} if result.compiled is not None else {}),
         }),
     }
@@ -147,7 +134,7 @@ def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=Non
     trajectories = {"baseline": plans.baseline.trajectory, "collocation": result.trajectory}
     files = write_results(folder, report, trajectories)
     if plots:
-        files += plot_solution(problem, model, folder, trajectories, plans.baseline.ik_solutions)
+        files += plot_solution(task, folder, trajectories, plans.baseline.ik_solutions)
     return Outcome(report, folder, files)
 
 

@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hatopt.planners.baseline import goal_configurations
+from hatopt.planners.goal_ik import goal_configurations
 from hatopt.planners.ik import IKSolution
-from hatopt.problem import Problem
+from hatopt.task import Task
 
 
 class ImpossibleProblem(Exception):
@@ -44,19 +44,20 @@ def minimum_travel_time(model: pin.Model, q_from: np.ndarray, q_to: np.ndarray) 
     return float(np.max(np.abs(np.asarray(q_to) - np.asarray(q_from)) / np.asarray(model.velocityLimit)))
 
 
-def precheck(problem: Problem, model: pin.Model) -> tuple[IKSolution, list[IKSolution]]:
+def precheck(task: Task) -> tuple[IKSolution, list[IKSolution]]:
     """Return the goal configuration (and every IK branch) or raise :class:`ImpossibleProblem`."""
+    model = task.model
     try:
-        chosen, solutions = goal_configurations(problem, model)
+        chosen, solutions = goal_configurations(task)
     except ValueError as exc:  # UnreachableGoalError, JointLimitError, a named branch out of limits, ...
         raise ImpossibleProblem([str(exc)]) from None
-    reasons = holding_shortfall(model, problem.q_start, "at the start")
+    reasons = holding_shortfall(model, task.q_start, "at the start")
     holdable = [s for s in solutions if not holding_shortfall(model, s.q, "at the goal")]
     if not holdable:
         reasons += holding_shortfall(model, chosen.q, f"at the goal ({chosen.branch})")
-    fastest = min(minimum_travel_time(model, problem.q_start, s.q) for s in solutions)
-    longest, field = ((problem.duration_bounds_s[1], "duration_bounds_s upper bound") if problem.duration_free
-                      else (problem.duration_s, "duration_s"))
+    fastest = min(minimum_travel_time(model, task.q_start, s.q) for s in solutions)
+    longest, field = ((task.duration.bounds_s[1], "duration_bounds_s upper bound") if task.free_time
+                      else (task.duration.seconds, "duration_s"))
     if longest < fastest:
         reasons.append(
             f"{field} {longest:g} s is shorter than the {fastest:.3g} s the joints need to reach "

@@ -11,9 +11,11 @@ Nothing here uses the CasADi expressions that produced a plan: the forward dynam
   since an open-loop arm ending near upright diverges for any plan, exact ones included;
 * **limits** sampled densely (``samples_per_interval`` per interval, at least 10) — joint
   positions, velocities and torques, within a relative tolerance;
-* **boundary conditions** — start state, rest at the end, final gripper pose.
+* **boundary conditions** — start state, rest at the end, final gripper pose;
+* **clearance** (with a scene) — coal on the extruded shapes at :data:`CLEARANCE_RATE_HZ`;
+* **the solver's outcome** (for an optimiser's plan) — a failed solve is never feasible.
 
-The verdict is ``feasible`` plus a list of named violations, e.g.
+The verdict, built once and frozen, is ``feasible`` plus a list of named violations, e.g.
 "torque joint 1 exceeds its limit 6.0 N·m by 3.3 N·m over 0.62–1.28 s".
 """
 
@@ -25,12 +27,24 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from hatopt.planners.baseline import goal_pose
-from hatopt.problem import Problem
+from hatopt.checks.geometry import min_clearance_along
+from hatopt.task import Task
 from hatopt.trajectory import Trajectory
 
+CLEARANCE_RATE_HZ = 1000.0  # coal checks the clearance at this rate over the whole motion
+CLEARANCE_TOL_M = 1e-6
 
-@dataclass
+
+@dataclass(frozen=True)
+class SolverOutcome:
+    """How the solve that produced a plan ended, in words (the baseline has none)."""
+
+    success: bool
+    summary: str  # e.g. "Ipopt stopped with Maximum_Iterations_Exceeded (stopped at the iteration cap ...)"
+    last_iterate: list[str] = field(default_factory=list)  # the last iterate's violated constraints
+
+
+@dataclass(frozen=True)
 class Verdict:
     """Result of :func:`verify`: the verdict, the named violations and the measured figures."""
 
@@ -174,8 +188,26 @@ def _integral(times: np.ndarray, values: np.ndarray) -> float:
     return float(np.sum(np.diff(times) * (values[1:] + values[:-1]) / 2))
 
 
-def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdict:
-    """Judge ``trajectory`` against ``problem`` on ``model`` (see the module docstring)."""
+def clearance_violations(task: Task, trajectory: Trajectory) -> tuple[float | None, list[str]]:
+    """The smallest coal clearance along ``trajectory`` (None without obstacles) and a violation
+    when it falls below the scene's margin."""
+    scene = task.scene
+    if scene is None:
+        return None, []
+    found = min_clearance_along(task.model, scene, task.hat, trajectory, rate_hz=CLEARANCE_RATE_HZ)
+    if not np.isfinite(found["min_clearance_m"]):  # a scene without obstacles: nothing to clear
+        return None, []
+    clearance = found["min_clearance_m"]
+    if clearance >= scene.margin_m - CLEARANCE_TOL_M:
+        return clearance, []
+    return clearance, [f"clearance: {found['pair']} {clearance * 1000:.1f} mm apart at {found['time_s']:.3f} s, "
+                       f"below the {scene.margin_m * 1000:g} mm margin"]
+
+
+def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = None) -> Verdict:
+    """Judge ``trajectory`` against ``task`` (see the module docstring); ``solver`` is how the solve
+    that produced it ended, for an optimiser's plan."""
+    problem, model = task.problem, task.model
     settings = problem.verify
     # one dense grid for the limits, the peaks and the effort, so a reported peak and the
     # violations never disagree
@@ -193,7 +225,7 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
 
     start = trajectory.sample([0.0])
     end = trajectory.sample([trajectory.duration])
-    start_error = float(np.max(np.abs(start["q"][0] - problem.q_start)))
+    start_error = float(np.max(np.abs(start["q"][0] - task.q_start)))
     if start_error > settings.orientation_tol_rad:  # a joint angle: the angular tolerance
         violations.append(f"start: q(0) differs from start.q_deg by {start_error:.3g} rad")
     for name, value in (("start velocity", start["v"][0]), ("final velocity", end["v"][0])):
@@ -201,8 +233,8 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
         if worst > tol * max(float(np.max(v_max)), 1.0):
             violations.append(f"{name} is {worst:.3g} rad/s, not at rest")
 
-    goal = problem.goal
-    position, rotation, oriented = goal_pose(problem, model)
+    goal = task.goal
+    position, rotation, oriented = goal.position, goal.rotation, goal.oriented
     position_error, orientation_error = gripper_pose_error(model, goal.frame, end["q"][0], position, rotation)
     if position_error > settings.position_tol_m:
         violations.append(f"final pose: gripper is {position_error:.3g} m from the goal position")
@@ -222,6 +254,11 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
     q_sim, _ = open_loop(model, trajectory, settings.rk4_step_s)
     resim_error, _ = gripper_pose_error(model, goal.frame, q_sim, position, rotation)
 
+    clearance, too_close = clearance_violations(task, trajectory)
+    violations += too_close
+    if solver is not None and not solver.success:
+        violations[:0] = [f"solver: {solver.summary}"] + [f"last iterate: {v}" for v in solver.last_iterate]
+
     return Verdict(
         feasible=not violations,
         violations=violations,
@@ -239,4 +276,5 @@ def verify(problem: Problem, model: pin.Model, trajectory: Trajectory) -> Verdic
         interval_defects=gaps.tolist(),
         max_dynamics_residual_Nm=float(np.max(residuals)),
         dynamics_residuals_Nm=residuals.tolist(),
+        min_clearance_m=clearance,
     )

@@ -29,7 +29,6 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Polygon  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from hatopt.planners.baseline import controls_orientation  # noqa: E402
 from hatopt.outputs.files import atomic_path  # noqa: E402
 from hatopt.planners.ik import ELBOW_DOWN, ELBOW_UP, JointLimitError, UnreachableGoalError, planar_ik  # noqa: E402
 from hatopt.model.robots import GRIPPER_FRAME, link_lengths  # noqa: E402
@@ -113,7 +112,7 @@ def hat_outline(hat, origin, rotation):
 
 
 def _goal_frame(problem):
-    phi = problem.goal_angle_rad
+    phi = math.radians(problem.goal.orientation_deg)
     rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
     return np.asarray(problem.goal.position_m, float), rot
 
@@ -333,7 +332,7 @@ def _fill_sampling_holes(counts: np.ndarray) -> np.ndarray:
 
 def _all_branches(problem, model):
     """Every IK branch of the goal ignoring joint limits: list of (branch, q, within_limits)."""
-    angle = problem.goal_angle_rad if controls_orientation(model) else None
+    angle = math.radians(problem.goal.orientation_deg) if problem.robot.controls_orientation() else None
     wide = model.copy()
     wide.lowerPositionLimit = np.full(model.nq, -4 * math.pi)
     wide.upperPositionLimit = np.full(model.nq, 4 * math.pi)
@@ -350,7 +349,12 @@ def _all_branches(problem, model):
     return out
 
 
-def plot_workspace(problem, model, path: Path, ik_solutions=None) -> Path:
+def plot_workspace(task, path: Path, ik_solutions=None) -> Path:
+    """The valid workspace of ``task``'s planar arm (see :func:`_plot_workspace`)."""
+    return _plot_workspace(task.problem, task.model, path, ik_solutions)
+
+
+def _plot_workspace(problem, model, path: Path, ik_solutions=None) -> Path:
     """The gripper's reachable set, where the brim can be at the goal orientation, the goal's IK arms."""
     path = Path(path)
     data = model.createData()
@@ -371,7 +375,7 @@ def plot_workspace(problem, model, path: Path, ik_solutions=None) -> Path:
                      label="reachable by the gripper within joint limits\n(darker: more joint configurations)")]
 
     n = model.njoints - 1
-    angle = problem.goal_angle_rad if controls_orientation(model) else None
+    angle = math.radians(problem.goal.orientation_deg) if problem.robot.controls_orientation() else None
     grid = np.linspace(-extent, extent, WORKSPACE_GRID)
     mask = orientation_mask(model, grid, grid, angle)
     if mask is not None and mask.any():
@@ -446,7 +450,7 @@ def _limit_lines(ax, values, label_fmt):
                     xytext=(3, 0), textcoords="offset points", fontsize=7, color=color, va="center", ha="left")
 
 
-def plot_joints(problem, path: Path, trajectories: dict) -> Path:
+def plot_joints(problem, model, path: Path, trajectories: dict) -> Path:
     """Joint angles (deg) and velocities (rad/s) against time; limits dashed."""
     names = list(trajectories)
     styles = _planner_styles(names)
@@ -459,10 +463,10 @@ def plot_joints(problem, path: Path, trajectories: dict) -> Path:
         for i in range(n):
             ax_q.plot(t, np.degrees(s["q"][:, i]), ls=styles[name], color=_joint_color(i), lw=1.8)
             ax_v.plot(t, s["v"][:, i], ls=styles[name], color=_joint_color(i), lw=1.8)
-    _limit_lines(ax_q, np.degrees(problem.lower_rad), "{names} min {v:g}°")
-    _limit_lines(ax_q, np.degrees(problem.upper_rad), "{names} max {v:g}°")
-    _limit_lines(ax_v, problem.velocity_limit, "{names} +{v:g} rad/s")
-    _limit_lines(ax_v, -problem.velocity_limit, "{names} {v:g} rad/s")
+    _limit_lines(ax_q, np.degrees(model.lowerPositionLimit), "{names} min {v:g}°")
+    _limit_lines(ax_q, np.degrees(model.upperPositionLimit), "{names} max {v:g}°")
+    _limit_lines(ax_v, np.asarray(model.velocityLimit, float), "{names} +{v:g} rad/s")
+    _limit_lines(ax_v, -np.asarray(model.velocityLimit, float), "{names} {v:g} rad/s")
     ax_v.axhline(0, color="black", lw=0.5, alpha=0.5)
 
     handles = [Line2D([], [], color=_joint_color(i), lw=2.5, label=f"joint {i + 1}") for i in range(n)]
@@ -485,13 +489,13 @@ def plot_joints(problem, path: Path, trajectories: dict) -> Path:
 # --------------------------------------------------------------------------- torques
 
 
-def plot_torques(problem, path: Path, trajectories: dict) -> Path:
+def plot_torques(problem, model, path: Path, trajectories: dict) -> Path:
     """Torque per joint against time for each planner; ± limits red dashed, excess shaded."""
     names = list(trajectories)
     colors = planner_colors(names)
     styles = _planner_styles(names)
     n = problem.robot.n_joints
-    limits = problem.torque_limit
+    limits = np.asarray(model.effortLimit, float)
     rel_tol = problem.verify.limit_rel_tol
     fig, axes = plt.subplots(n, 1, figsize=(9.5, 2.3 * n + 1.2), sharex=True, squeeze=False)
     axes = axes[:, 0]
@@ -746,19 +750,20 @@ def plot_path_3d(problem, model, path: Path, trajectories: dict) -> Path:
     return _save(fig, path)
 
 
-def plot_solution(problem, model, folder: Path, trajectories: dict, ik_solutions, gif: bool = True) -> list[Path]:
+def plot_solution(task, folder: Path, trajectories: dict, ik_solutions, gif: bool = True) -> list[Path]:
     """Write workspace.png, joints.png, torques.png, snapshots.png (and animation.gif) to ``folder``;
     for an arm in 3-D, joints.png, torques.png and path3d.png (the planar figures do not apply)."""
+    problem, model = task.problem, task.model
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    if problem.spatial:
-        return [plot_joints(problem, folder / "joints.png", trajectories),
-                plot_torques(problem, folder / "torques.png", trajectories),
+    if not task.planar:
+        return [plot_joints(problem, model, folder / "joints.png", trajectories),
+                plot_torques(problem, model, folder / "torques.png", trajectories),
                 plot_path_3d(problem, model, folder / "path3d.png", trajectories)]
     files = [
-        plot_workspace(problem, model, folder / "workspace.png", ik_solutions),
-        plot_joints(problem, folder / "joints.png", trajectories),
-        plot_torques(problem, folder / "torques.png", trajectories),
+        _plot_workspace(problem, model, folder / "workspace.png", ik_solutions),
+        plot_joints(problem, model, folder / "joints.png", trajectories),
+        plot_torques(problem, model, folder / "torques.png", trajectories),
         plot_snapshots(problem, model, folder / "snapshots.png", trajectories),
     ]
     if gif:

@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from hatopt.planners.compiled import compiled_nlpsol, library_key
+from hatopt.planners.layouts import LAYOUTS
 
 # Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
 # Measured alternatives (iterations on hat_3r / weak_shoulder /
@@ -55,7 +56,7 @@ DEFAULT_FATROP_OPTIONS = {
     "print_level": 0,
 }
 
-STATUS_WORDS = {  # the solvers' return status, said in words for reports
+IPOPT_STATUS_WORDS = {  # Ipopt's return status, said in words for reports
     "Solve_Succeeded": "converged to an optimum",
     "Solved_To_Acceptable_Level": "converged to the acceptable (looser) tolerance only",
     "Infeasible_Problem_Detected": "locally infeasible: Ipopt found no motion that meets every constraint",
@@ -66,12 +67,61 @@ STATUS_WORDS = {  # the solvers' return status, said in words for reports
     "Error_In_Step_Computation": "failed: error in the step computation",
     "User_Requested_Stop": "interrupted by the user",
     "Invalid_Number_Detected": "failed: NaN or infinity in a function evaluation",
+}
+FATROP_STATUS_WORDS = {
     "SOLVER_RET_SUCCESS": "converged to an optimum",
     "SOLVER_RET_LIMITED": "stopped at the iteration cap (solver.max_iter)",
     "SOLVER_RET_INFEASIBLE": "locally infeasible: Fatrop found no motion that meets every constraint",
     "SOLVER_RET_NAN": "failed: NaN or infinity in a function evaluation",
     "SOLVER_RET_UNKNOWN": "failed: Fatrop stopped without converging",
 }
+
+
+class Backend:
+    """One NLP solver: its name, the layout of the NLP it takes, its default options, how its
+    options and status are read. A new backend is one subclass registered in :data:`BACKENDS`."""
+
+    name: str
+    layout = LAYOUTS["plain"]
+    defaults: dict = {}
+    status_key = "return_status"
+    status_words: dict = {}
+
+    @property
+    def label(self) -> str:
+        return self.name.capitalize()
+
+    def nlp_options(self, max_iter: int, options: dict) -> dict:
+        """CasADi's nlpsol options for this backend: its defaults, the iteration cap, the file's options."""
+        return {self.name: {**self.defaults, "max_iter": max_iter, **options}}
+
+    def describe(self, status: str) -> str:
+        """A status code followed by what it means."""
+        return f"{status} ({self.status_words[status]})" if status in self.status_words else status
+
+
+class Ipopt(Backend):
+    """Ipopt with MUMPS on the plain layout: the reference."""
+
+    name = "ipopt"
+    layout = LAYOUTS["plain"]
+    defaults = DEFAULT_IPOPT_OPTIONS
+    status_words = IPOPT_STATUS_WORDS
+
+
+class Fatrop(Backend):
+    """Fatrop on the stagewise layout, told its stage sizes ("manual" structure); it factorises
+    each Newton system by a Riccati recursion over the stages, linear in N."""
+
+    name = "fatrop"
+    layout = LAYOUTS["stagewise"]
+    defaults = DEFAULT_FATROP_OPTIONS
+    status_key = "unified_return_status"
+    status_words = FATROP_STATUS_WORDS
+
+
+BACKENDS: dict[str, Backend] = {backend.name: backend for backend in (Ipopt(), Fatrop())}
+STATUS_WORDS = {word: text for backend in BACKENDS.values() for word, text in backend.status_words.items()}
 
 
 def describe_status(status: str) -> str:
@@ -196,33 +246,24 @@ def _option_errors(backend: str):
                                 f"(or not with this value); see its documentation for the names") from None
 
 
-def solve_nlp(nlp, backend: str, max_iter: int, options: dict, on_iteration=None,
+def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iteration=None,
               compile: bool = False) -> NlpSolution:
-    """Solve a :class:`~hatopt.collocation.Transcription` (built in the backend's layout),
+    """Solve a :class:`~hatopt.planners.collocation.Transcription` (built in the backend's layout),
     with its functions compiled to C and cached on disk when ``compile`` is set."""
+    backend = BACKENDS[backend] if isinstance(backend, str) else backend
     t_build = time.perf_counter()
     x = nlp.variables()
-    nlp_options = {"print_time": False, "record_time": True}
-    if backend == "ipopt":
-        g, lbg, ubg = nlp.constraints()
-        to_blocks = None
-        nlp_options["ipopt"] = {**DEFAULT_IPOPT_OPTIONS, "max_iter": max_iter, **options}
-    elif backend == "fatrop":
-        form = nlp.stage_form()
-        g, lbg, ubg, to_blocks = form.g, form.lbg, form.ubg, form.block_values
-        nlp_options.update(structure_detection="manual", **form.structure)
-        nlp_options["fatrop"] = {**DEFAULT_FATROP_OPTIONS, "max_iter": max_iter, **options}
-    else:
-        raise ValueError(f"unknown solver backend {backend!r}")
+    g, lbg, ubg, to_blocks, structure = backend.layout.solver_constraints(nlp)
+    nlp_options = {"print_time": False, "record_time": True, **structure, **backend.nlp_options(max_iter, options)}
     problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
-    with _option_errors(backend):
-        solver, counter, compiled = _cached_solver(backend, problem, nlp_options, compile)
+    with _option_errors(backend.name):
+        solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()
     counter.start(on_iteration)
     try:
-        with _option_errors(backend):  # Fatrop reads its options only when it starts
+        with _option_errors(backend.name):  # Fatrop reads its options only when it starts
             sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
     finally:
         counter.start(None)
@@ -231,13 +272,12 @@ def solve_nlp(nlp, backend: str, max_iter: int, options: dict, on_iteration=None
     g_value = np.array(sol["g"]).ravel()
     if to_blocks is not None:
         g_value = to_blocks(g_value)
-    status_key = "unified_return_status" if backend == "fatrop" else "return_status"
     return NlpSolution(
         x=np.array(sol["x"]).ravel(),
         g=g_value,
         objective=float(sol["f"]),
         success=bool(stats.get("success", False)),
-        status=str(stats.get(status_key, "unknown")),
+        status=str(stats.get(backend.status_key, "unknown")),
         iterations=int(stats.get("iter_count", -1)),
         solve_time_s=solve_time,
         build_time_s=build_time,

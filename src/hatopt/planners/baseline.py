@@ -12,10 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hatopt.planners.ik import IKSolution, planar_ik, select_branch
-from hatopt.problem import Problem
-from hatopt.model.robots import is_planar_z
-from hatopt.planners.spatial_ik import spatial_ik
+from hatopt.planners.goal_ik import goal_configurations
+from hatopt.planners.ik import IKSolution
+from hatopt.task import Task
 from hatopt.trajectory import QuinticTrajectory
 
 
@@ -26,43 +25,16 @@ class BaselinePlan:
     ik_solutions: list[IKSolution]
 
 
-def controls_orientation(model: pin.Model) -> bool:
-    """A planar arm sets the gripper's angle as well as its position only with three or more
-    joints; an arm in 3-D needs six or more to set a full orientation."""
-    return model.nv >= (3 if is_planar_z(model) else 6)
-
-
-def goal_pose(problem: Problem, model: pin.Model) -> tuple[np.ndarray, np.ndarray, bool]:
-    """The goal as (position, rotation, whether the orientation is imposed). Planar goals
-    have an (x, y) position and a rotation about z; spatial goals a 3-D position and rotation."""
-    if problem.spatial:
-        return np.asarray(problem.goal.position_m, float), problem.goal_rotation, controls_orientation(model)
-    return (np.asarray(problem.goal.position_m, float), pin.utils.rotate("z", problem.goal_angle_rad),
-            controls_orientation(model))
-
-
-def goal_configurations(problem: Problem, model: pin.Model) -> tuple[IKSolution, list[IKSolution]]:
-    """Every IK solution of the goal within the joint limits, and the one the problem's rule picks:
-    closed form for planar arms, numerical (several starts) for arms in 3-D."""
-    if problem.spatial:
-        position, rotation, oriented = goal_pose(problem, model)
-        solutions = spatial_ik(model, problem.goal.frame, position, rotation if oriented else None, problem.q_start)
-    else:
-        angle = problem.goal_angle_rad if controls_orientation(model) else None
-        solutions = planar_ik(model, problem.goal.position_m, angle, frame=problem.goal.frame)
-    chosen = select_branch(solutions, problem.q_start, rule=problem.goal.ik_branch)
-    return chosen, solutions
-
-
-def plan_baseline(problem: Problem, model: pin.Model, goal=None, duration: float | None = None) -> BaselinePlan:
+def plan_baseline(task: Task, goal=None, duration: float | None = None) -> BaselinePlan:
     """IK of the goal (branch by ``goal.ik_branch``) + quintic interpolation over the duration.
 
-    ``goal`` is an already computed ``goal_configurations(problem, model)``, if any;
-    ``duration`` overrides the file's (needed when the file's duration is free).
+    ``goal`` is an already computed ``goal_configurations(task)``, if any; ``duration``
+    overrides the file's (needed when the file's duration is free).
     """
-    chosen, solutions = goal if goal is not None else goal_configurations(problem, model)
-    duration = problem.duration_s if duration is None else duration
-    trajectory = QuinticTrajectory(model, problem.q_start, chosen.q, duration, intervals=problem.transcription.intervals)
+    chosen, solutions = goal if goal is not None else goal_configurations(task)
+    duration = task.duration.seconds if duration is None else duration
+    trajectory = QuinticTrajectory(task.model, task.q_start, chosen.q, duration,
+                                   intervals=task.problem.transcription.intervals)
     return BaselinePlan(trajectory, chosen, solutions)
 
 

@@ -43,32 +43,46 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
-from hatopt.planners.baseline import goal_pose
-from hatopt.problem import Problem
-from hatopt.model.robots import is_planar_z
-from hatopt.planners.backends import solve_nlp
+from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
+from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
 from hatopt.planners.schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
+from hatopt.task import Task
 from hatopt.trajectory import PolynomialTrajectory, Trajectory
+
+@dataclass(frozen=True)
+class PathConstraint:
+    """Constraints g(q) >= lower at every node (obstacle clearance): a CasADi function of q, its
+    rows' names, and the lower bound (which carries a guard for what happens between the nodes)."""
+
+    function: object
+    names: list[str]
+    lower: float
+
 
 @dataclass
 class CollocationResult:
     """What the solve produced, also when it failed: the last iterate is kept."""
 
     trajectory: PolynomialTrajectory
-    success: bool
-    status: str
-    iterations: int
-    solve_time_s: float
-    build_time_s: float
-    objective: float
-    duration_s: float
+    solution: NlpSolution
+    backend: str
+    build_time_s: float  # the transcription and the solver's build
     constraint_violations: list[str] = field(default_factory=list)
     scales: dict = field(default_factory=dict)  # the cost terms' normalisers (see Transcription._objective)
-    stats: dict = field(default_factory=dict, repr=False)
-    compiled: dict | None = None  # the compiled-code record when solver.compile is set
+
+    success = property(lambda self: self.solution.success)
+    status = property(lambda self: self.solution.status)
+    iterations = property(lambda self: self.solution.iterations)
+    solve_time_s = property(lambda self: self.solution.solve_time_s)
+    objective = property(lambda self: self.solution.objective)
+    stats = property(lambda self: self.solution.stats)
+    compiled = property(lambda self: self.solution.compiled)  # the compiled-code record when solver.compile is set
+
+    @property
+    def duration_s(self) -> float:
+        return self.trajectory.duration
 
 
 def pose_error(sym: SymbolicModel, frame: str, q, position, rotation, oriented: bool, planar: bool):
@@ -101,74 +115,47 @@ class _Block:
         return self.expr.numel()
 
 
-@dataclass
-class StageForm:
-    """The stagewise NLP's constraints in Fatrop's order (see :meth:`Transcription.stage_form`)."""
-
-    g: object
-    lbg: np.ndarray
-    ubg: np.ndarray
-    structure: dict  # N, nx, nu, ng
-    order: np.ndarray  # row i of g is row order[i] of the blocks' constraints
-
-    def block_values(self, g_value: np.ndarray) -> np.ndarray:
-        """Constraint values in the transcription's block order, from values in stage order."""
-        values = np.empty_like(g_value)
-        values[self.order] = g_value
-        return values
-
-
 class Transcription:
-    """The NLP of one problem on one mesh with one scheme: variables, constraints, objective.
+    """The NLP of one task on one mesh with one scheme: variables, constraints, objective.
 
-    Two layouts of the same NLP (same feasible set, same objective):
-
-    * ``stagewise=False`` (the plain form, for Ipopt): q, v, a at every node, knots shared by
-      neighbouring intervals, node by node, then the duration T when it is free;
-    * ``stagewise=True`` (for Fatrop, which needs an optimal-control structure): stage k holds
-      the state x_k = (q, v, a[, T]) at knot k and the controls u_k = (q, v, a) at interval k's
-      other local points, its right knot included; the gap-closing constraint
-      x_k+1 - (right knot of u_k[, T_k]) = 0 links the stages, and every other constraint and
-      cost term of interval k depends on (x_k, u_k) only. Variables and constraints are then
-      ordered stage by stage (see :meth:`stage_form`).
-
-    Interval lengths are T · fractions.
+    ``layout`` (``layouts.Plain`` or ``layouts.Stagewise``) decides where the variables sit; the
+    constraints and cost terms are written once from per-interval local values. Interval
+    lengths are T · fractions.
     """
 
-    def __init__(self, problem: Problem, model: pin.Model, scheme: Scheme, fractions: np.ndarray,
-                 warm_start: Trajectory, path_constraints=None, scales: dict | None = None,
-                 stagewise: bool = False):
-        self.problem, self.model, self.scheme = problem, model, scheme
+    def __init__(self, task: Task, scheme: Scheme, fractions: np.ndarray, warm_start: Trajectory,
+                 path_constraint: PathConstraint | None = None, scales: dict | None = None, layout=LAYOUTS["plain"]):
+        self.task, self.problem, self.model, self.scheme = task, task.problem, task.model, scheme
+        model = self.model
         self.fractions = np.asarray(fractions, float) / np.sum(fractions)
         n, N, m = model.nv, len(self.fractions), len(scheme.points)
         self.n, self.N, self.m = n, N, m
         self.nodes = N * (m - 1) + 1
-        self.stagewise = stagewise
+        self.layout = layout
         self.sym = SymbolicModel(model)
-        self.free_time = problem.duration_free
+        self.free_time = task.free_time
         self.local = local_slices(m, N)
         self._declare_parameters()
-        self._declare_variables()
+        layout.declare(self)
         self.H = ca.repmat(ca.DM(self.fractions).T, n, 1) * ca.repmat(self.T_row, n, 1)  # one column each
-        self._local_values()
+        local = layout.local_values(self)
+        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
+        self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
         self.Q, self.V, self.A = self.W[:n, :], self.W[n : 2 * n, :], self.W[2 * n : 3 * n, :]
         rnea = self.sym.rnea()
         self.tau = rnea.map(self.nodes)(self.Q, self.V, self.A)  # at every node
         self.local_tau = [self.tau[:, sl] for sl in self.local]
-        if stagewise:  # interval k's right end is its own copy of knot k+1, so that it stays in stage k
-            self.local_tau[-1] = rnea.map(N)(self.q[-1], self.v[-1], self.a[-1])
+        self.local_tau[-1] = layout.right_knot_torque(self, rnea)
         self.polys = local_polynomials(scheme, self.q, self.v, self.a, self.local_tau, self.H)  # between nodes
-        self.blocks: list[_Block] = []
-        if stagewise:
-            self._gap_closing_block()
+        self.blocks: list[_Block] = list(layout.linking_blocks(self))
         self._dynamics_blocks()
         self._limit_blocks()
-        pose = pose_error(self.sym, problem.goal.frame, self.Q[:, -1], self.P["goal position"],
-                          self.P["goal rotation"], self.oriented, is_planar_z(model))
+        pose = pose_error(self.sym, task.goal.frame, self.Q[:, -1], self.P["goal position"],
+                          self.P["goal rotation"], task.goal.oriented, task.planar)
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
                                   "(m, or sin of the angle error)", "node", np.array([self.nodes - 1])))
-        if path_constraints is not None:
-            self._path_blocks(*path_constraints)
+        if path_constraint is not None:
+            self._path_blocks(path_constraint)
         self._bounds()
         self._warm_start(warm_start)
         self._objective(scales)
@@ -179,11 +166,11 @@ class Transcription:
         derivatives and any compiled code then depend only on the model, the mesh and the
         scheme, and one solver serves a whole sweep (see ``solvers``). Bounds (start, limits)
         are the solver's inputs anyway."""
-        position, rotation, self.oriented = goal_pose(self.problem, self.model)
+        position, rotation = self.task.goal.position, self.task.goal.rotation
         self.P = {"goal position": ca.SX.sym("goal_position", position.size), "goal rotation": ca.SX.sym("goal_rotation", 3, 3)}
         self.P_value = {"goal position": position, "goal rotation": rotation}
         if not self.free_time:
-            self.P["duration"], self.P_value["duration"] = ca.SX.sym("duration"), float(self.problem.duration_s)
+            self.P["duration"], self.P_value["duration"] = ca.SX.sym("duration"), self.task.duration.seconds
 
     def parameters(self):
         """The NLP's parameters as one vector (symbols), in the order of :meth:`parameter_values`."""
@@ -192,62 +179,13 @@ class Transcription:
     def parameter_values(self) -> np.ndarray:
         return np.concatenate([np.ravel(value, order="F") for value in self.P_value.values()])
 
-    def _declare_variables(self):
-        """The decision variables, in the layout's order, and the duration T."""
-        n, N, m = self.n, self.N, self.m
-        if not self.stagewise:
-            self.W = ca.SX.sym("w", 3 * n, self.nodes)
-            self.T = ca.SX.sym("T") if self.free_time else self.P["duration"]
-            self.T_row = ca.repmat(self.T, 1, N)
-            self._vector = ca.vertcat(ca.vec(self.W), self.T) if self.free_time else ca.vec(self.W)
-            return
-        self.nx = 3 * n + (1 if self.free_time else 0)
-        self.nu = 3 * n * (m - 1)  # controls of stage k: (q, v, a) at its other local points
-        self.X = ca.SX.sym("x", self.nx, N + 1)
-        self.U = ca.SX.sym("u", self.nu, N)
-        self.T = self.X[-1, 0] if self.free_time else self.P["duration"]
-        self.T_row = self.X[-1, :N] if self.free_time else ca.repmat(self.T, 1, N)
-        self._vector = ca.vertcat(*[ca.vertcat(self.X[:, k], self.U[:, k]) for k in range(N)], self.X[:, N])
-
-    def _local_values(self):
-        """q, v, a at every local point of every interval (lists of (n x N) arrays) and W =
-        (q; v; a) at every node in time order, from the variables."""
-        n, N, m = self.n, self.N, self.m
-        if self.stagewise:
-            local = [self.X[: 3 * n, :N]] + [self.U[3 * n * i : 3 * n * (i + 1), :] for i in range(m - 1)]
-            self.W = ca.horzcat(*[local[i][:, k] for k in range(N) for i in range(m - 1)], self.X[: 3 * n, N])
-        else:
-            local = [self.W[:, sl] for sl in self.local]
-        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
-        self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
-
     def arrange(self, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
-        """A numeric (3n x nodes) array (and a duration when it is free) as the variable vector.
+        """A numeric (3n x nodes) array (and a duration when it is free) as the variable vector."""
+        return self.layout.arrange(self, nodes, duration, copies)
 
-        In the stagewise layout each interval's right knot is also a control (a copy of the next
-        state); ``copies`` replaces the copies' values (bounds: ±inf, since a bound imposed twice
-        makes the constraints linearly dependent, and Fatrop then stalls; measured).
-        """
-        if not self.stagewise:
-            x = nodes.ravel("F")
-            return np.concatenate([x, [duration]]) if self.free_time else x
-        parts, m, extra = [], self.m, ([duration] if self.free_time else [])
-        for k in range(self.N):
-            start = k * (m - 1)
-            local = nodes[:, start + 1 : start + m].copy()
-            if copies is not None:
-                local[:, -1] = copies
-            parts += [nodes[:, start], extra, local.ravel("F")]
-        parts += [nodes[:, -1], extra]
-        return np.concatenate(parts)
-
-    def _gap_closing_block(self):
-        right = ca.vertcat(self.q[-1], self.v[-1], self.a[-1])
-        if self.free_time:
-            right = ca.vertcat(right, self.X[-1, :-1])
-        zero = np.zeros(self.nx)
-        self.blocks.append(_Block("stage continuity", self.X[:, 1:] - right, zero, zero, "rad, rad/s, rad/s² or s",
-                                  "interval"))
+    def block(self, *args) -> _Block:
+        """A named group of constraints (see :class:`_Block`)."""
+        return _Block(*args)
 
     def _dynamics_blocks(self):
         q, v, a, H = self.q, self.v, self.a, self.H
@@ -267,12 +205,13 @@ class Transcription:
         self.blocks.append(_Block("torque", self.tau[:, dynamic_nodes], -tau_max, tau_max, "N·m", "node",
                                   np.asarray(dynamic_nodes)))
 
-    def _path_blocks(self, function, names, lower: float):
-        """Path constraints g(q) >= lower at every node (the caller's lower bound carries a guard
-        for what happens between the nodes, which the verifier checks densely)."""
+    def _path_blocks(self, constraint: PathConstraint):
+        """Path constraints g(q) >= lower at every node (the lower bound carries a guard for what
+        happens between the nodes, which the verifier checks densely)."""
+        names = constraint.names
         self.path_constraint_names = names
-        bound = (np.full(len(names), lower), np.full(len(names), np.inf))
-        self.blocks.append(_Block("clearance", function.map(self.nodes)(self.Q), *bound, "m", "node"))
+        bound = (np.full(len(names), constraint.lower), np.full(len(names), np.inf))
+        self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), *bound, "m", "node"))
 
     def dynamic_nodes(self) -> list[int]:
         """Global node indices that carry an acceleration and a torque."""
@@ -301,19 +240,19 @@ class Transcription:
                                           unit, "interval"))
 
     def _bounds(self):
-        n, model, problem = self.n, self.model, self.problem
+        n, model = self.n, self.model
         v_max = np.asarray(model.velocityLimit, float)
         lbx = np.empty((3 * n, self.nodes))
         ubx = np.empty((3 * n, self.nodes))
         lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
         lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
         lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf
-        lbx[:n, 0] = ubx[:n, 0] = problem.q_start
+        lbx[:n, 0] = ubx[:n, 0] = self.task.q_start
         lbx[n : 2 * n, 0] = ubx[n : 2 * n, 0] = 0.0  # start at rest
         lbx[n:, -1] = ubx[n:, -1] = 0.0  # end at rest: v = a = 0
         if not self.scheme.dynamic[0]:
             lbx[2 * n :, 0] = ubx[2 * n :, 0] = 0.0  # no acceleration lives at t = 0 in this scheme
-        low, high = problem.duration_bounds_s if self.free_time else (0.0, 0.0)
+        low, high = self.task.duration.bounds_s if self.free_time else (0.0, 0.0)
         self.lbx, self.ubx = self.arrange(lbx, low, -np.inf), self.arrange(ubx, high, np.inf)
         self.node_lbx, self.node_ubx = lbx, ubx
 
@@ -335,7 +274,7 @@ class Transcription:
 
     def variables(self):
         """The decision variables as one vector, in the layout's order."""
-        return self._vector
+        return self.vector
 
     def _objective(self, scales: dict | None):
         # each cost term is divided by its value on the baseline (the first warm start), so the
@@ -386,24 +325,11 @@ class Transcription:
         ubg = np.concatenate([np.repeat(b.upper[:, None], b.expr.shape[1], 1).ravel("F") for b in self.blocks])
         return g, lbg, ubg
 
-    def stage_form(self) -> StageForm:
-        """The stagewise NLP as Fatrop needs it: constraints in stage order (each stage's
-        gap-closing rows first, then its path constraints) and the sizes N, nx, nu, ng."""
-        if not self.stagewise:
+    def stage_form(self):
+        """The stagewise NLP as Fatrop needs it (see ``layouts.Stagewise.stage_form``)."""
+        if isinstance(self.layout, Plain):
             raise ValueError("the stage structure exists for the stagewise layout only")
-        g, lbg, ubg = self.constraints()
-        stages, gap = [], []
-        for block in self.blocks:
-            rows, cols = block.expr.shape
-            numbers = block.column_numbers if block.column_numbers is not None else np.arange(cols)
-            stage = numbers if block.columns == "interval" else np.minimum(numbers // (self.m - 1), self.N)
-            stages.append(np.repeat(stage, rows))
-            gap.append(np.full(rows * cols, block.name == "stage continuity"))
-        stages, gap = np.concatenate(stages), np.concatenate(gap)
-        order = np.lexsort((np.arange(stages.size), ~gap, stages))
-        ng = [int(np.sum((stages == k) & ~gap)) for k in range(self.N + 1)]
-        structure = {"N": self.N, "nx": [self.nx] * (self.N + 1), "nu": [self.nu] * self.N + [0], "ng": ng}
-        return StageForm(g[order.tolist()], lbg[order], ubg[order], structure, order)
+        return self.layout.stage_form(self)
 
     def violations(self, g_value: np.ndarray, tol: float) -> list[str]:
         """Constraints violated at a point, grouped by name, row and node/interval span."""
@@ -434,7 +360,7 @@ class Transcription:
     def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:
         """The plan at a point of the NLP, as the polynomials the scheme implies."""
         n = self.n
-        W, T = ca.Function("nodes", [self._vector, self.parameters()], [self.W, self.T])(x, self.parameter_values())
+        W, T = ca.Function("nodes", [self.vector, self.parameters()], [self.W, self.T])(x, self.parameter_values())
         W, duration = np.array(W), float(T)
         Q, V, A = W[:n], W[n : 2 * n], W[2 * n :]
         tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))
@@ -443,38 +369,29 @@ class Transcription:
 
 
 def transcribe_and_solve(
-    problem: Problem,
-    model: pin.Model,
+    task: Task,
     warm_start: Trajectory,
     on_iteration=None,
     fractions: np.ndarray | None = None,
-    path_constraints=None,
+    path_constraint: PathConstraint | None = None,
     scales: dict | None = None,
 ) -> CollocationResult:
-    """Build the collocation NLP of ``problem`` (scheme, mesh and solver from the file) and solve it."""
+    """Build the collocation NLP of ``task`` (scheme, mesh and solver from its file) and solve it."""
     t_build = time.perf_counter()
-    settings, solver = problem.transcription, problem.solver
+    settings, solver = task.problem.transcription, task.problem.solver
     scheme = make_scheme(settings.method, settings.degree)
     if fractions is None:
         fractions = np.full(settings.intervals, 1.0 / settings.intervals)
-    stagewise = solver.backend == "fatrop"
-    nlp = Transcription(problem, model, scheme, fractions, warm_start, path_constraints, scales, stagewise)
-    options = solver.fatrop if stagewise else solver.ipopt
+    backend = BACKENDS[solver.backend]
+    nlp = Transcription(task, scheme, fractions, warm_start, path_constraint, scales, backend.layout)
     transcription_time = time.perf_counter() - t_build
-    sol = solve_nlp(nlp, solver.backend, solver.max_iter, options, on_iteration, solver.compile)
+    sol = solve_nlp(nlp, backend, solver.max_iter, getattr(solver, backend.name), on_iteration, solver.compile)
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6)
-    trajectory = nlp.trajectory(sol.x)
     return CollocationResult(
-        trajectory=trajectory,
-        success=sol.success,
-        status=sol.status,
-        iterations=sol.iterations,
-        solve_time_s=sol.solve_time_s,
+        trajectory=nlp.trajectory(sol.x),
+        solution=sol,
+        backend=backend.name,
         build_time_s=transcription_time + sol.build_time_s,
-        objective=sol.objective,
-        duration_s=trajectory.duration,
         constraint_violations=violations,
         scales=nlp.scales,
-        stats=sol.stats,
-        compiled=sol.compiled,
     )

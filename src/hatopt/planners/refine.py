@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hatopt.planners.collocation import CollocationResult, transcribe_and_solve
+from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
+from hatopt.task import Task
 from hatopt.trajectory import Trajectory
 from hatopt.checks.verify import worst_interval_gaps
 
@@ -33,17 +34,17 @@ class Refinement:
     history: list[dict] = field(default_factory=list)
 
 
-def solve_refined(problem, model, warm_start: Trajectory, tolerance: float, max_rounds: int, max_intervals: int,
-                  on_iteration=None, path_constraints=None) -> Refinement:
+def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_rounds: int, max_intervals: int,
+                  on_iteration=None, path_constraint: PathConstraint | None = None) -> Refinement:
     """Solve, estimate, split the intervals above ``tolerance``, repeat (see the module docstring)."""
-    n = problem.transcription.intervals
+    n, model = task.problem.transcription.intervals, task.model
     fractions = np.full(n, 1.0 / n)
     history = []
     guess, scales = warm_start, None
     for round_ in range(max_rounds + 1):
-        result = transcribe_and_solve(problem, model, guess, on_iteration, fractions, path_constraints, scales)
+        result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
-        estimate = worst_interval_gaps(model, result.trajectory, problem.verify.rk4_step_s)
+        estimate = worst_interval_gaps(model, result.trajectory, task.problem.verify.rk4_step_s)
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
                         "solver_status": result.status, "iterations": result.iterations})
         too_large = estimate > tolerance

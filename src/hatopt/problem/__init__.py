@@ -1,4 +1,24 @@
-"""Problem files: reading (``yaml_reader``), the schema (``schema``, ``obstacles``) and its messages."""
+"""Problem files: the schema (``schema``, ``obstacles``, ``types``), reading (``load``, ``yaml_reader``)
+and the validation messages (``messages``)."""
 
-from hatopt.problem.schema import *  # noqa: F401,F403
-from hatopt.problem.schema import load_problem, parse_problem, Problem, ProblemError  # noqa: F401
+from hatopt.problem.load import load_problem, parse_problem
+from hatopt.problem.schema import (
+    Discretisation,
+    FixedDuration,
+    FreeDuration,
+    Hat,
+    LoadedArm,
+    Objective,
+    PlanarArm,
+    PlanarGoal,
+    Problem,
+    Refine,
+    Solver,
+    SpatialGoal,
+    Verify,
+)
+from hatopt.problem.yaml_reader import MAX_FILE_BYTES, ProblemError
+
+__all__ = ["Discretisation", "FixedDuration", "FreeDuration", "Hat", "LoadedArm", "MAX_FILE_BYTES", "Objective",
+           "PlanarArm", "PlanarGoal", "Problem", "ProblemError", "Refine", "Solver", "SpatialGoal", "Verify",
+           "load_problem", "parse_problem"]

@@ -1,106 +1,52 @@
-"""Problem files: the YAML schema, its documented defaults, loading and validation.
+"""The problem file's schema: one :class:`Problem`, its sections and their documented defaults.
 
-A problem file says which arm, which hat, where the arm starts, where the hat must end,
-within which limits and how long, and how to transcribe and solve it. The arm is planar
-(built from link lengths: :class:`Problem`) or cut out of an ``example-robot-data`` robot
-(``robot.type: example-robot-data``: :class:`SpatialProblem`, with a goal pose in 3-D). Every field is
-typed (pydantic), unknown keys are refused with the closest valid name suggested, and
-every error names the file, the field, the YAML line and the reason, raised as one
-:class:`ProblemError` so the CLI can print it without a traceback (exit code 2)::
+A problem says which arm, which hat, where the arm starts, where the hat must end, within
+which limits and how long, and how to transcribe and solve it. Two sections are tagged
+unions chosen by ``robot.type``: the robot (:class:`PlanarArm`, built from link lengths, or
+:class:`LoadedArm`, cut out of an ``example-robot-data`` robot) and the goal
+(:class:`PlanarGoal` in the arm's plane, :class:`SpatialGoal` in 3-D). The duration is
+:class:`FixedDuration` or :class:`FreeDuration` (``duration_s: free``: minimum time).
 
-    problems/x.yaml: robot.link_lengths_m.1 (line 13): must be greater than 0 (got -0.3)
-
-Several errors are joined by ``"; "`` on the same line, at most :data:`MAX_ERRORS_SHOWN`
-of them followed by ``"and N more"``.
-
-Units are SI; angles are radians inside hatopt, and a key that takes degrees says so
-in its name (``start_deg``, ``orientation_deg``, ``lower_deg``).
-
-What counts as a value of each type (decided here, on purpose stricter than pydantic's
-lax mode, which would silently turn ``"2.0"`` into 2.0 and ``true`` into 1.0):
-
-* **numbers** are YAML numbers: ``2``, ``2.0``, ``-0.3``, ``2.0e-4`` and also ``1e-3``
-  (YAML 1.2 spelling, which PyYAML's YAML 1.1 resolver would read as a string). A quoted
-  number (``"2.0"``) is a string and is refused with "expected a number"; so is a boolean
-  (``true``/``false``, and YAML 1.1's ``yes``/``no``/``on``/``off``). Integers are accepted
-  where a real number belongs. ``.nan`` and ``.inf`` are refused everywhere.
-* **whole numbers** (``intervals``, ``max_iter``, ...) are written without a decimal point:
-  ``50``, not ``50.0`` or ``"50"``.
-* **text** fields refuse numbers and booleans (``name: 123`` is an error, quote it).
-* **lists** are YAML sequences; a mapping or a scalar where a list belongs is refused.
-  Per-joint values take one number (for all joints) or a list with one per joint.
-* ``solver.ipopt`` values are numbers or strings passed to Ipopt as they are; a YAML
-  boolean there becomes Ipopt's ``"yes"``/``"no"``.
-
-The reader is defensive, so that any file, however malformed or hostile, gets one clear
-message and never a traceback, a hang or unbounded memory:
-
-* files above :data:`MAX_FILE_BYTES` are refused by size before being read (and reading a
-  device or a pipe stops after that many bytes); bytes that are not UTF-8 are refused with
-  their line and column;
-* the YAML event stream is scanned first, without building anything: more than
-  :data:`MAX_YAML_NODES` values once aliases are expanded ("billion laughs"), nesting
-  deeper than :data:`MAX_YAML_DEPTH` and aliases that contain themselves are refused
-  before the document is composed or constructed;
-* only plain YAML values are accepted: a tag such as ``!!python/object`` is refused (the
-  safe loader would never build such an object anyway), and so is a key given twice in
-  one mapping (PyYAML would silently keep the last), naming both lines;
-* absurd sizes are refused before any model is built: at most :data:`MAX_LINKS` links and
-  :data:`MAX_INTERVALS` collocation intervals.
+Every field is typed (pydantic, see ``types``), unknown keys are refused, and cross-field
+checks raise :class:`~hatopt.problem.messages.Issues` that ``load`` turns into one line per
+problem naming the file, the field and its YAML line. Units are SI; angles are radians inside
+hatopt, and a key that takes degrees says so (``q_deg``, ``orientation_deg``, ``lower_deg``).
 """
 
 from __future__ import annotations
 
-import contextvars
-import difflib
 import math
-import re
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
-from pydantic import (
-    BaseModel,
-    Field,
-    ValidationError,
-    field_validator,
-    model_validator,
-)
+import pinocchio as pin
+from pydantic import Discriminator, Field, Tag, create_model, field_validator, model_validator
 
-from hatopt.problem.obstacles import Scene
 from hatopt.model.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
-from hatopt.problem.yaml_reader import (  # noqa: F401 - ProblemError and the limits stay importable from here
-    MAX_ERRORS_SHOWN,
-    MAX_FILE_BYTES,
-    MAX_YAML_DEPTH,
-    MAX_YAML_NODES,
-    ProblemError,
-    decode_utf8,
-    dotted,
-    joined,
-    one_line,
-    read_yaml,
-    short,
-    shown,
-    Where,
-)
-from hatopt.problem.types import (  # noqa: F401 - re-exported: the schema's building blocks
+from hatopt.planners.backends import BACKENDS
+from hatopt.problem.messages import Issue, Issues, closest
+from hatopt.problem.obstacles import Scene
+from hatopt.problem.types import (
+    MAX_INTERVALS,
+    MAX_LINKS,
     Duration,
     Finite,
     Fraction,
     IpoptValue,
     NonNegative,
-    Number,
     PerJoint,
     Positive,
     Strict,
     StrictValue,
 )
+from hatopt.problem.yaml_reader import ProblemError, one_line, shown  # noqa: F401 - ProblemError is part of the API
 
-MAX_INTERVALS = 5000  # beyond this the NLP would not fit the 2-core machines this runs on
-MAX_LINKS = 12  # the planar arms hatopt builds; more is a typo, not a robot
 MAX_NAME_CHARS = 100  # problem names become folder names
+
+
+# ----------------------------------------------------------------------------- robots
+
 
 class JointLimits(Strict):
     """Per-joint limits; each is one value for all joints or a list with one per joint."""
@@ -111,8 +57,17 @@ class JointLimits(Strict):
     torque_Nm: PerJoint(Positive) = 10.0
 
 
-class Robot(Strict):
-    """A planar n-link arm (joints about z, gravity in the plane)."""
+
+def _joint_array(value, n: int) -> np.ndarray:
+    """A per-joint value (one number or a list) as an array of ``n``."""
+    return np.broadcast_to(np.asarray(value, float), (n,)).copy()
+
+
+class PlanarArm(Strict):
+    """A planar n-link arm (joints about z, gravity in the plane), built by ``robots.planar_arm``."""
+
+    kind: ClassVar[str] = "planar"
+    planar: ClassVar[bool] = True
 
     type: Literal["planar"] = "planar"
     link_lengths_m: list[Positive] = Field(min_length=1, max_length=MAX_LINKS)
@@ -125,6 +80,151 @@ class Robot(Strict):
     @property
     def n_joints(self) -> int:
         return len(self.link_lengths_m)
+
+    def controls_orientation(self) -> bool:
+        """A planar arm sets the gripper's angle as well as its position with three joints or more."""
+        return self.n_joints >= 3
+
+    def build_model(self, payload: Payload | None, name: str) -> pin.Model:
+        """The arm, the hat and the file's limits as one ``pinocchio.Model``."""
+        n, limits = self.n_joints, self.joint_limits
+        return planar_arm(
+            self.link_lengths_m,
+            masses=self.link_masses_kg,
+            com_fractions=self.com_fraction,
+            inertias_zz=self.link_inertias_zz_kg_m2,
+            gravity=self.gravity_m_s2,
+            lower=np.radians(_joint_array(limits.lower_deg, n)),
+            upper=np.radians(_joint_array(limits.upper_deg, n)),
+            velocity_limit=_joint_array(limits.velocity_rad_s, n),
+            effort_limit=_joint_array(limits.torque_Nm, n),
+            payload=payload,
+            name=name,
+        )
+
+    def check(self, problem: Problem, shared: list[Issue]) -> None:
+        """Raise :class:`Issues` for per-joint lists of the wrong length, crossed limits and a start
+        outside them (with ``shared``, the checks every robot type makes, in the first round)."""
+        n = self.n_joints
+        limits = ("robot", "joint_limits")
+        per_joint = {
+            ("robot", "link_masses_kg"): self.link_masses_kg,
+            ("robot", "com_fraction"): self.com_fraction,
+            ("robot", "link_inertias_zz_kg_m2"): self.link_inertias_zz_kg_m2,
+            (*limits, "lower_deg"): self.joint_limits.lower_deg,
+            (*limits, "upper_deg"): self.joint_limits.upper_deg,
+            (*limits, "velocity_rad_s"): self.joint_limits.velocity_rad_s,
+            (*limits, "torque_Nm"): self.joint_limits.torque_Nm,
+            ("start", "q_deg"): problem.start.q_deg,
+        }
+        issues = [
+            Issue(loc, f"has {len(value)} values but the arm has {n} joints", see=(("robot", "link_lengths_m"),),
+                  line_last=True)
+            for loc, value in per_joint.items() if isinstance(value, list) and len(value) != n
+        ]
+        issues += shared
+        if issues:
+            raise Issues(issues)
+
+        def at(field: str, i: int) -> tuple:
+            return (*limits, field, i) if isinstance(getattr(self.joint_limits, field), list) else (*limits, field)
+
+        lower = _joint_array(self.joint_limits.lower_deg, n)
+        upper = _joint_array(self.joint_limits.upper_deg, n)
+        for i in range(n):
+            if lower[i] >= upper[i]:
+                issues.append(Issue(at("lower_deg", i), f"joint {i + 1} lower limit {lower[i]:g} deg is not below "
+                                                        f"its upper limit {upper[i]:g} deg",
+                                    see=(at("upper_deg", i),)))
+        if issues:
+            raise Issues(issues)
+        q0 = problem.start.q_deg
+        for i in range(n):
+            if not lower[i] <= q0[i] <= upper[i]:
+                side = "lower_deg" if q0[i] < lower[i] else "upper_deg"
+                issues.append(Issue(("start", "q_deg", i), f"joint {i + 1} starts at {q0[i]:g} deg, outside its "
+                                                           f"limits [{lower[i]:g}, {upper[i]:g}] deg",
+                                    see=(at(side, i),)))
+        if issues:
+            raise Issues(issues)
+
+
+class LoadedArm(Strict):
+    """An arm cut out of a robot of ``example-robot-data`` (a humanoid's arm, a manipulator).
+
+    ``joints`` move; every other joint, the floating base included, stays at the robot's
+    reference configuration. Limits are the URDF's; the world frame is the robot's, z up.
+    """
+
+    kind: ClassVar[str] = "spatial"
+    planar: ClassVar[bool] = False
+
+    type: Literal["example-robot-data"]
+    name: str  # as for example_robot_data.load, e.g. talos, g1, panda
+    joints: list[str] = Field(min_length=1, max_length=MAX_LINKS)
+    tip_frame: str  # the frame holding the hat (it gets the name "gripper")
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    def controls_orientation(self) -> bool:
+        """An arm in 3-D sets a full orientation with six joints or more."""
+        return self.n_joints >= 6
+
+    def build_model(self, payload: Payload | None, name: str) -> pin.Model:
+        """The arm cut out of the robot, with the hat at the tip frame (see ``robots.loaded_arm``)."""
+        return loaded_arm(self.name, self.joints, self.tip_frame, payload)
+
+    def check(self, problem: Problem, shared: list[Issue]) -> None:
+        """Raise :class:`Issues` for unknown joints or frames, a start of the wrong length or outside
+        the URDF's limits, and obstacles (planar-only for now)."""
+        issues = []
+        try:
+            movable = example_robot_joints(self.name)
+        except Exception as exc:  # noqa: BLE001 - an unknown name; the loader's message lists the robots
+            raise Issues([Issue(("robot", "name"), one_line(str(exc))[:300])]) from None
+        for i, joint in enumerate(self.joints):
+            if joint not in movable:
+                hint = closest(joint, movable)
+                issues.append(Issue(("robot", "joints", i), f"{self.name} has no joint {joint!r}"
+                                    + (f"; did you mean {hint!r}?" if hint else "")))
+        if len(set(self.joints)) != len(self.joints):
+            issues.append(Issue(("robot", "joints"), "lists a joint twice"))
+        if len(problem.start.q_deg) != self.n_joints:
+            issues.append(Issue(("start", "q_deg"), f"has {len(problem.start.q_deg)} values but the arm has "
+                                                    f"{self.n_joints} joints", see=(("robot", "joints"),),
+                                line_last=True))
+        if problem.scene is not None:
+            issues.append(Issue(("scene",), "obstacles are supported for planar arms only (for now)"))
+        issues += shared
+        if issues:
+            raise Issues(issues)
+        try:
+            model = problem.build_model()
+        except ValueError as exc:
+            raise Issues([Issue(("robot", "tip_frame"), str(exc))]) from None
+        q0 = np.radians(np.asarray(problem.start.q_deg, float))
+        for i in range(self.n_joints):
+            low, high = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            if not low - 1e-9 <= q0[i] <= high + 1e-9:
+                issues.append(Issue(("start", "q_deg", i), f"joint {self.joints[i]} starts at "
+                                    f"{math.degrees(q0[i]):g} deg, outside its URDF limits "
+                                    f"[{math.degrees(low):.4g}, {math.degrees(high):.4g}] deg"))
+        if issues:
+            raise Issues(issues)
+
+
+def _robot_kind(value: Any) -> str:
+    """``<spatial>`` for ``type: example-robot-data``, else ``<planar>`` (whose errors then name the field)."""
+    return "<spatial>" if isinstance(value, dict) and value.get("type") == "example-robot-data" else "<planar>"
+
+
+Robot = Annotated[Union[Annotated[PlanarArm, Tag("<planar>")], Annotated[LoadedArm, Tag("<spatial>")]],
+                  Discriminator(_robot_kind)]
+
+
+# ----------------------------------------------------------------------------- hat, start, goal
 
 
 class Hat(Strict):
@@ -142,47 +242,75 @@ class Start(Strict):
     q_deg: list[Finite]
 
 
-class Goal(Strict):
+
+class PlanarGoal(Strict):
     """Gripper pose at the end, at rest: a position in the plane and the last link's angle.
 
     ``frame`` is ``gripper`` (the tip of the last link) or ``hat`` (the same place, named
     after the payload; only with a hat of positive mass).
     """
 
+    kind: ClassVar[str] = "planar"
+
     frame: Literal["gripper", "hat"] = "gripper"
     position_m: tuple[Finite, Finite]
     orientation_deg: Finite
     ik_branch: Literal["closest", "elbow-up", "elbow-down"] = "closest"
 
-
-class LoadedArm(Strict):
-    """An arm cut out of a robot of ``example-robot-data`` (a humanoid's arm, a manipulator).
-
-    ``joints`` move; every other joint, the floating base included, stays at the robot's
-    reference configuration. Limits are the URDF's; the world frame is the robot's, z up.
-    """
-
-    type: Literal["example-robot-data"]
-    name: str  # as for example_robot_data.load, e.g. talos, g1, panda
-    joints: list[str] = Field(min_length=1, max_length=MAX_LINKS)
-    tip_frame: str  # the frame holding the hat (it gets the name "gripper")
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.joints)
+    def rotation(self) -> np.ndarray:
+        """The goal orientation as a rotation about z."""
+        return pin.utils.rotate("z", math.radians(self.orientation_deg))
 
 
 class SpatialGoal(Strict):
     """The gripper's pose at the end, at rest, in the world frame: position and roll-pitch-yaw
     (rotation R = Rz(yaw) Ry(pitch) Rx(roll), as ``pinocchio.rpy.rpyToMatrix``)."""
 
+    kind: ClassVar[str] = "spatial"
+
     frame: Literal["gripper", "hat"] = "gripper"
     position_m: tuple[Finite, Finite, Finite]
     rpy_deg: tuple[Finite, Finite, Finite]
     ik_branch: Literal["closest"] = "closest"  # numerical IK: the solution nearest the start
 
+    def rotation(self) -> np.ndarray:
+        return pin.rpy.rpyToMatrix(*np.radians(self.rpy_deg))
 
-class Transcription(Strict):
+
+class _PlanarGoalInput(dict):
+    """A goal section read for a planar arm (the goal's type follows the robot's)."""
+
+
+class _SpatialGoalInput(dict):
+    """A goal section read for an arm in 3-D."""
+
+
+def _goal_kind(value: Any) -> str:
+    return "<spatial>" if isinstance(value, _SpatialGoalInput) else "<planar>"
+
+
+Goal = Annotated[Union[Annotated[PlanarGoal, Tag("<planar>")], Annotated[SpatialGoal, Tag("<spatial>")]],
+                 Discriminator(_goal_kind)]
+
+
+@dataclass(frozen=True)
+class FixedDuration:
+    """The motion takes exactly ``seconds``."""
+
+    seconds: float
+
+
+@dataclass(frozen=True)
+class FreeDuration:
+    """Minimum time: the duration is a variable within ``bounds_s``."""
+
+    bounds_s: tuple[float, float]
+
+
+# ----------------------------------------------------------------------------- how to solve and check
+
+
+class Discretisation(Strict):
     """How the motion is discretised: the collocation scheme (see ``schemes``) and the mesh."""
 
     method: Literal["hermite-simpson", "trapezoidal", "radau"] = "hermite-simpson"
@@ -211,26 +339,6 @@ class Objective(Strict):
         return self
 
 
-class Solver(Strict):
-    """The NLP solver: Ipopt (the reference, the default) or Fatrop (exploits the optimal-control
-    structure: the same NLP stated stage by stage), with options passed as they are."""
-
-    backend: Literal["ipopt", "fatrop"] = "ipopt"
-    compile: Annotated[bool, StrictValue()] = False  # NLP functions as C, compiled once, cached on disk
-    # (with refine: every mesh is a new NLP and compiles once)
-    max_iter: Annotated[int, StrictValue(), Field(ge=1, le=100_000)] = 3000
-    ipopt: dict[str, IpoptValue] = {}  # passed to Ipopt as-is, e.g. {tol: 1e-9, mu_strategy: adaptive}
-    fatrop: dict[str, IpoptValue] = {}  # passed to Fatrop as-is, e.g. {mu_init: 1e-2}
-
-    @model_validator(mode="after")
-    def _options_match_backend(self):
-        if self.backend == "ipopt" and self.fatrop:
-            raise ValueError("solver.fatrop options are given but solver.backend is ipopt")
-        if self.backend == "fatrop" and self.ipopt:
-            raise ValueError("solver.ipopt options are given but solver.backend is fatrop")
-        return self
-
-
 class Verify(Strict):
     """Tolerances of the independent checks (see ``verify``)."""
 
@@ -250,42 +358,67 @@ class Refine(Strict):
     max_intervals: Annotated[int, StrictValue(), Field(ge=2, le=MAX_INTERVALS)] = 800
 
 
-@dataclass(frozen=True)
-class _Issue:
-    """One cross-field problem found by :meth:`Problem._consistent`, located in the file by ``loc``."""
-
-    loc: tuple
-    message: str
-    see: tuple = ()  # other fields the message refers to; their lines are added to the message
-    line_last: bool = False  # "field: message (line N)" instead of "field (line N): message"
-
-    def __str__(self) -> str:
-        return f"{dotted(self.loc)}: {self.message}"
 
 
-class _Issues(ValueError):
-    """Every cross-field problem at once; ``str`` is readable without the YAML line map."""
+def _solver_model():
+    """The ``solver:`` section, with one option mapping per registered backend (``solver.ipopt``, ...)."""
+    names = tuple(BACKENDS)
 
-    def __init__(self, issues: list[_Issue]):
-        super().__init__("; ".join(map(str, issues)))
-        self.issues = issues
+    def options_match_backend(self):
+        for name in names:
+            if name != self.backend and getattr(self, name):
+                raise ValueError(f"solver.{name} options are given but solver.backend is {self.backend}")
+        return self
+
+    return create_model(
+        "Solver",
+        __base__=Strict,
+        __doc__="The NLP solver (a backend of ``planners.backends``, Ipopt by default), with its options "
+                "passed as they are (``solver.ipopt``, ``solver.fatrop``).",
+        __validators__={"_options_match_backend": model_validator(mode="after")(options_match_backend)},
+        backend=(Literal[names], "ipopt"),
+        # NLP functions as C, compiled once, cached on disk (with refine: every mesh compiles once)
+        compile=(Annotated[bool, StrictValue()], False),
+        max_iter=(Annotated[int, StrictValue(), Field(ge=1, le=100_000)], 3000),
+        **{name: (dict[str, IpoptValue], {}) for name in names},
+    )
+
+
+Solver = _solver_model()
+
+
+# ----------------------------------------------------------------------------- the problem
 
 
 class Problem(Strict):
     name: str | None = None  # default: the file's stem
     description: str = ""
     robot: Robot
-    hat: Hat | None = Hat()
+    hat: Hat | None = Hat()  # a planar arm holds the default hat; an arm in 3-D none unless given
     start: Start
-    goal: Goal
+    goal: Goal  # PlanarGoal or SpatialGoal, following robot.type
     duration_s: Duration  # "free": minimum time within duration_bounds_s
     duration_bounds_s: tuple[Positive, Positive] = (0.05, 20.0)
-    transcription: Transcription = Transcription()
+    transcription: Discretisation = Discretisation()
     objective: Objective = Objective()
     solver: Solver = Solver()
     verify: Verify = Verify()
     refine: Refine | None = None  # off by default: one solve on the uniform mesh
-    scene: Scene | None = None  # obstacles the arm and hat must clear (see ``geometry``); none by default
+    scene: Scene | None = None  # obstacles the arm and hat must clear (see ``checks.geometry``); none by default
+
+    @model_validator(mode="before")
+    @classmethod
+    def _goal_follows_robot(cls, data):
+        """Tag the goal section with the robot's type, and default the hat by it."""
+        if not isinstance(data, dict):
+            return data
+        spatial = _robot_kind(data.get("robot")) == "<spatial>"
+        data = dict(data)
+        if isinstance(data.get("goal"), dict):
+            data["goal"] = (_SpatialGoalInput if spatial else _PlanarGoalInput)(data["goal"])
+        if spatial and "hat" not in data:
+            data["hat"] = None
+        return data
 
     @field_validator("name", mode="before")
     @classmethod
@@ -300,516 +433,38 @@ class Problem(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
-        n = self.robot.n_joints
-        limits = ("robot", "joint_limits")
-        per_joint = {
-            ("robot", "link_masses_kg"): self.robot.link_masses_kg,
-            ("robot", "com_fraction"): self.robot.com_fraction,
-            ("robot", "link_inertias_zz_kg_m2"): self.robot.link_inertias_zz_kg_m2,
-            (*limits, "lower_deg"): self.robot.joint_limits.lower_deg,
-            (*limits, "upper_deg"): self.robot.joint_limits.upper_deg,
-            (*limits, "velocity_rad_s"): self.robot.joint_limits.velocity_rad_s,
-            (*limits, "torque_Nm"): self.robot.joint_limits.torque_Nm,
-            ("start", "q_deg"): self.start.q_deg,
-        }
-        issues = [
-            _Issue(loc, f"has {len(value)} values but the arm has {n} joints", see=(("robot", "link_lengths_m"),),
-                   line_last=True)
-            for loc, value in per_joint.items() if isinstance(value, list) and len(value) != n
-        ]
-        issues += self._goal_and_duration_issues()
-        if issues:
-            raise _Issues(issues)
-
-        def at(field: str, i: int) -> tuple:
-            return (*limits, field, i) if isinstance(getattr(self.robot.joint_limits, field), list) else (*limits, field)
-
-        lower = self._joint_array(self.robot.joint_limits.lower_deg)
-        upper = self._joint_array(self.robot.joint_limits.upper_deg)
-        for i in range(n):
-            if lower[i] >= upper[i]:
-                issues.append(_Issue(at("lower_deg", i), f"joint {i + 1} lower limit {lower[i]:g} deg is not below "
-                                                         f"its upper limit {upper[i]:g} deg",
-                                     see=(at("upper_deg", i),)))
-        if issues:
-            raise _Issues(issues)
-        q0 = self.start.q_deg
-        for i in range(n):
-            if not lower[i] <= q0[i] <= upper[i]:
-                side = "lower_deg" if q0[i] < lower[i] else "upper_deg"
-                issues.append(_Issue(("start", "q_deg", i), f"joint {i + 1} starts at {q0[i]:g} deg, outside its "
-                                                            f"limits [{lower[i]:g}, {upper[i]:g}] deg",
-                                     see=(at(side, i),)))
-        if issues:
-            raise _Issues(issues)
+        self.robot.check(self, self._goal_and_duration_issues())
         return self
 
-    def _goal_and_duration_issues(self) -> list[_Issue]:
-        """The checks every problem type shares: a hat to name as the goal frame, ordered duration bounds."""
+    def _goal_and_duration_issues(self) -> list[Issue]:
+        """The checks every robot type shares: a hat to name as the goal frame, ordered duration bounds."""
         issues = []
         if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
-            issues.append(_Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
-                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+            issues.append(Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
+                                                   f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
         low, high = self.duration_bounds_s
         if low >= high:
-            issues.append(_Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "
-                                                         f"{high:g} s"))
+            issues.append(Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "
+                                                        f"{high:g} s"))
         return issues
 
-    def _payload(self) -> Payload | None:
-        """The hat as a rigid body held by the gripper, or None without one (or a massless one)."""
-        hat = self.hat
-        return Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2)) if hat is not None and hat.mass_kg > 0 \
-            else None
-
-    def _joint_array(self, value) -> np.ndarray:
-        return np.broadcast_to(np.asarray(value, float), (self.robot.n_joints,)).copy()
-
     @property
-    def duration_free(self) -> bool:
-        return self.duration_s == "free"
-
-    @property
-    def lower_rad(self) -> np.ndarray:
-        return np.radians(self._joint_array(self.robot.joint_limits.lower_deg))
-
-    @property
-    def upper_rad(self) -> np.ndarray:
-        return np.radians(self._joint_array(self.robot.joint_limits.upper_deg))
-
-    @property
-    def velocity_limit(self) -> np.ndarray:
-        return self._joint_array(self.robot.joint_limits.velocity_rad_s)
-
-    @property
-    def torque_limit(self) -> np.ndarray:
-        return self._joint_array(self.robot.joint_limits.torque_Nm)
+    def duration(self) -> FixedDuration | FreeDuration:
+        """The duration policy: a fixed number of seconds, or free (minimum time) within the bounds."""
+        if self.duration_s == "free":
+            return FreeDuration(tuple(self.duration_bounds_s))
+        return FixedDuration(float(self.duration_s))
 
     @property
     def q_start(self) -> np.ndarray:
         return np.radians(np.asarray(self.start.q_deg, float))
 
-    @property
-    def goal_angle_rad(self) -> float:
-        return math.radians(self.goal.orientation_deg)
-
-    @property
-    def spatial(self) -> bool:
-        """Whether the arm moves in 3-D (a loaded robot) rather than in a plane."""
-        return False
-
-    def build_model(self):
-        """The problem's arm, hat and limits as one ``pinocchio.Model`` (see ``robots.planar_arm``)."""
-        robot = self.robot
-        return planar_arm(
-            robot.link_lengths_m,
-            masses=robot.link_masses_kg,
-            com_fractions=robot.com_fraction,
-            inertias_zz=robot.link_inertias_zz_kg_m2,
-            gravity=robot.gravity_m_s2,
-            lower=self.lower_rad,
-            upper=self.upper_rad,
-            velocity_limit=self.velocity_limit,
-            effort_limit=self.torque_limit,
-            payload=self._payload(),
-            name=self.name or "problem",
-        )
-
-
-class SpatialProblem(Problem):
-    """A problem for an arm cut out of an example-robot-data robot, with a 3-D goal pose.
-
-    Chosen when the file says ``robot: {type: example-robot-data, ...}``. Limits come from
-    the URDF (so there is no ``robot.joint_limits``); obstacles (``scene``) are planar-only
-    for now and refused here.
-    """
-
-    robot: LoadedArm
-    goal: SpatialGoal
-    hat: Hat | None = None
-
-    @model_validator(mode="after")
-    def _consistent(self):
-        robot = self.robot
-        issues = []
-        try:
-            movable = example_robot_joints(robot.name)
-        except Exception as exc:  # noqa: BLE001 - an unknown name; the loader's message lists the robots
-            raise _Issues([_Issue(("robot", "name"), one_line(str(exc))[:300])]) from None
-        for i, joint in enumerate(robot.joints):
-            if joint not in movable:
-                hint = _closest(joint, movable)
-                issues.append(_Issue(("robot", "joints", i), f"{robot.name} has no joint {joint!r}"
-                                     + (f"; did you mean {hint!r}?" if hint else "")))
-        if len(set(robot.joints)) != len(robot.joints):
-            issues.append(_Issue(("robot", "joints"), "lists a joint twice"))
-        if len(self.start.q_deg) != robot.n_joints:
-            issues.append(_Issue(("start", "q_deg"), f"has {len(self.start.q_deg)} values but the arm has "
-                                                     f"{robot.n_joints} joints", see=(("robot", "joints"),),
-                                 line_last=True))
-        if self.scene is not None:
-            issues.append(_Issue(("scene",), "obstacles are supported for planar arms only (for now)"))
-        issues += self._goal_and_duration_issues()
-        if issues:
-            raise _Issues(issues)
-        try:
-            model = self.build_model()
-        except ValueError as exc:
-            raise _Issues([_Issue(("robot", "tip_frame"), str(exc))]) from None
-        q0 = self.q_start
-        for i in range(robot.n_joints):
-            low, high = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-            if not low - 1e-9 <= q0[i] <= high + 1e-9:
-                issues.append(_Issue(("start", "q_deg", i), f"joint {robot.joints[i]} starts at "
-                                     f"{math.degrees(q0[i]):g} deg, outside its URDF limits "
-                                     f"[{math.degrees(low):.4g}, {math.degrees(high):.4g}] deg"))
-        if issues:
-            raise _Issues(issues)
-        return self
-
-    @property
-    def spatial(self) -> bool:
-        return True
-
-    @property
-    def goal_rotation(self) -> np.ndarray:
-        import pinocchio as pin
-
-        return pin.rpy.rpyToMatrix(*np.radians(self.goal.rpy_deg))
-
-    def build_model(self):
-        """The arm cut out of the robot, with the hat at the tip frame (see ``robots.loaded_arm``)."""
-        return loaded_arm(self.robot.name, self.robot.joints, self.robot.tip_frame, self._payload())
-
-    def _urdf_limit(self, name: str) -> np.ndarray:
-        return np.asarray(getattr(self.build_model(), name), float)
-
-    # the URDF's limits, as the planar problem's properties of the same names give the file's
-    lower_rad = property(lambda self: self._urdf_limit("lowerPositionLimit"))
-    upper_rad = property(lambda self: self._urdf_limit("upperPositionLimit"))
-    velocity_limit = property(lambda self: self._urdf_limit("velocityLimit"))
-    torque_limit = property(lambda self: self._urdf_limit("effortLimit"))
-
-
-# the schema being validated (Problem or SpatialProblem), for the error messages' field lookups
-_ROOT: contextvars.ContextVar = contextvars.ContextVar("schema_root", default=Problem)
-
-
-def _root_for(data: dict) -> type[Problem]:
-    """SpatialProblem when the file's robot is loaded from example-robot-data, else Problem."""
-    robot = data.get("robot")
-    return SpatialProblem if isinstance(robot, dict) and robot.get("type") == "example-robot-data" else Problem
-
-# ---------------------------------------------------------------------------------------
-# Messages
-# ---------------------------------------------------------------------------------------
-
-
-
-
-
-def _kind(value: Any) -> str:
-    """A value as the YAML author would name it."""
-    if value is None:
-        return "null (an empty value)"
-    if isinstance(value, bool):
-        return f"the boolean {str(value).lower()}"
-    if isinstance(value, str):
-        return f"the string {shown(value)}"
-    if isinstance(value, dict):
-        return "a mapping"
-    if isinstance(value, (list, tuple)):
-        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
-    return shown(value)
-
-
-
-
-def _quoted_number(value: Any) -> bool:
-    if not isinstance(value, str):
-        return False
-    try:
-        float(value.replace("_", ""))
-    except ValueError:
-        return value.strip().lower() in {".nan", ".inf", "-.inf", "+.inf"}
-    return True
-
-
-def _type_hint(value: Any) -> str:
-    if isinstance(value, bool):
-        return " (YAML reads true/false/yes/no/on/off as booleans)"
-    if _quoted_number(value):
-        return "; write the number without quotes"
-    return ""
-
-
-def _sections() -> dict[str, list[str]]:
-    """Every field name of the schema -> the dotted sections it belongs to, for "belongs under" hints."""
-    found: dict[str, list[str]] = {}
-    todo: list[tuple[str, type[BaseModel]]] = [("", _ROOT.get())]
-    while todo:
-        prefix, model = todo.pop()
-        for name, info in model.model_fields.items():
-            found.setdefault(name, []).append(prefix.rstrip(".") or "the top level")
-            sub = _submodel(info.annotation)
-            if sub is not None:
-                todo.append((f"{prefix}{name}.", sub))
-    return found
-
-
-def _submodel(annotation) -> type[BaseModel] | None:
-    candidates = [annotation, *getattr(annotation, "__args__", ())]
-    return next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
-
-
-def _allowed_keys(loc: tuple) -> list[str]:
-    """Field names valid at a location of the schema, for "did you mean" suggestions."""
-    model: type[BaseModel] | None = _ROOT.get()
-    for part in loc[:-1]:
-        if model is None or not isinstance(part, str) or part not in model.model_fields:
-            return []
-        model = _submodel(model.model_fields[part].annotation)
-    return list(model.model_fields) if model is not None else []
-
-
-def _closest(word: str, options: list[str]) -> str | None:
-    lowered = {o.lower(): o for o in options}
-    close = difflib.get_close_matches(short(word, 60).lower(), list(lowered), n=1)
-    return lowered[close[0]] if close else None
-
-
-def _unknown_key(loc: tuple) -> str:
-    key = str(loc[-1])
-    allowed = _allowed_keys(loc)
-    close = _closest(key, allowed)
-    if close:
-        return f"unknown key; did you mean '{close}'?"
-    elsewhere = [s for s in _sections().get(key, []) if s != dotted(loc[:-1])]
-    if elsewhere:
-        return f"unknown key here; '{one_line(key)}' belongs under {' or '.join(elsewhere)}"
-    return f"unknown key; valid keys: {', '.join(allowed)}" if allowed else "unknown key"
-
-
-def _reason(error: dict, loc: tuple) -> str:
-    """The reason part of one pydantic error, in the words of a YAML author."""
-    kind, value, ctx = error["type"], error.get("input"), error.get("ctx") or {}
-    got = f" (got {shown(value)})"
-    if kind == "extra_forbidden":
-        return _unknown_key(loc)
-    if kind == "missing":
-        return "required field is missing"
-    if kind == "invalid_key":
-        return f"keys must be names (strings), got {_kind(value)}"
-    if kind in ("float_type", "float_parsing"):
-        if isinstance(value, int) and not isinstance(value, bool):
-            return f"expected a number, got {shown(value)} (too large)"
-        return f"expected a number, got {_kind(value)}{_type_hint(value)}"
-    if kind in ("int_type", "int_parsing", "int_from_float"):
-        return f"expected a whole number (like 50), got {_kind(value)}{_type_hint(value)}"
-    if kind in ("string_type", "str_type"):
-        hint = "; quote it" if isinstance(value, (bool, int, float)) else ""
-        return f"expected text, got {_kind(value)}{hint}"
-    if kind in ("list_type", "tuple_type"):
-        return f"expected a list (like [1, 2] or '- ' lines), got {_kind(value)}"
-    if kind in ("dict_type", "model_type", "model_attributes_type"):
-        return f"expected a mapping (key: value lines), got {_kind(value)}"
-    if kind in ("per_joint", "ipopt_value", "duration"):
-        case = "; write free in lower case" if isinstance(value, str) and value.strip().lower() == "free" else ""
-        return f"{error['msg']}, got {_kind(value)}{_type_hint(value)}{case}"
-    if kind == "finite_number":
-        return f"must be a finite number{got}"
-    if kind in ("too_long", "too_short"):
-        count = ctx.get("actual_length", len(value) if hasattr(value, "__len__") else "?")
-        if kind == "too_long":
-            if loc == ("robot", "link_lengths_m"):
-                return f"has {count} links; at most MAX_LINKS = {MAX_LINKS} are allowed"
-            return f"has {count} items; at most {ctx.get('max_length')} are allowed"
-        return f"has {count} item{'s' if count != 1 else ''}; at least {ctx.get('min_length')} are needed"
-    if kind == "literal_error":
-        options = re.findall(r"'([^']*)'", str(ctx.get("expected", "")))
-        close = _closest(str(value), options) if isinstance(value, str) else None
-        return (f"must be one of {', '.join(repr(o) for o in options)}{got}"
-                + (f"; did you mean '{close}'?" if close else ""))
-    if kind == "less_than_equal" and loc == ("transcription", "intervals"):
-        return f"must be at most MAX_INTERVALS = {MAX_INTERVALS}{got}"
-    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "multiple_of"):
-        return error["msg"].replace("Input should be", "must be") + got
-    return " ".join(error["msg"].removeprefix("Value error, ").split())
-
-
-def _locate(loc: tuple, where: Where, exact: bool = False) -> int | None:
-    """The line of ``loc``, or of its nearest ancestor written in the file (not the top level unless asked)."""
-    for cut in range(len(loc), -1 if not loc else 0, -1):
-        for candidate in (loc[:cut], tuple(str(p) for p in loc[:cut])):
-            if candidate in where.lines:
-                return where.lines[candidate]
-        if exact:
-            return None
-    return None
-
-
-_UNION_TAGS = {"<number>", "<list>", "<integer>", "<string>", "<free>"}
-
-
-def _union_site(prefix: tuple) -> bool:
-    """Whether pydantic puts a union member's tag after ``prefix`` in an error location."""
-    if len(prefix) == 3 and prefix[:2] in (("solver", "ipopt"), ("solver", "fatrop")):
-        return True
-    annotation = _annotation(prefix)
-    return get_origin(annotation) is Union and type(None) not in get_args(annotation)
-
-
-def _clean_loc(loc) -> tuple:
-    """A pydantic location without the tags of union members (``<number>``, ``<list>``)."""
-    loc = tuple(loc)
-    return tuple(p for i, p in enumerate(loc) if not (i > 0 and p in _UNION_TAGS and _union_site(loc[:i])))
-
-
-def _annotation(loc: tuple):
-    """The schema's annotation at a field location (through nested sections), or None."""
-    model: type[BaseModel] | None = _ROOT.get()
-    annotation = None
-    for part in loc:
-        if model is None or not isinstance(part, str) or part not in model.model_fields:
-            return None
-        annotation = model.model_fields[part].annotation
-        model = _submodel(annotation)
-    return annotation
-
-
-def _describe(error: dict, where: Where) -> list[tuple[int | None, str]]:
-    """One pydantic error as message parts ``(line, "field (line N): reason")``."""
-    loc = _clean_loc(error["loc"])
-    cause = (error.get("ctx") or {}).get("error")
-    if error["type"] == "value_error" and isinstance(cause, _Issues):
-        return [_describe_issue(issue, where) for issue in cause.issues]
-    field = dotted(loc)
-    line = _locate(loc, where)
-    if error["type"] == "missing":
-        parent = loc[:-1]
-        annotation = _annotation(parent)
-        if loc and isinstance(loc[-1], int) and get_origin(annotation) is tuple:
-            expected = len(get_args(annotation))
-            return [(line, f"{dotted(parent)} (line {line}): has {loc[-1]} value{'s' if loc[-1] != 1 else ''}; "
-                           f"expected {expected}")]
-        inside = f" (in {dotted(parent)}, line {where.lines[parent]})" if parent and parent in where.lines else ""
-        return [(None, f"{field}: required field is missing{inside}")]
-    located = f"{field} (line {line})" if line is not None else field
-    return [(line, f"{located}: {_reason(error, loc)}")]
-
-
-def _describe_all(errors: list[dict], where: Where) -> list[str]:
-    """Every error in file order; a missing field is not reported when a misspelling of it was."""
-    suggested = set()
-    for e in errors:
-        loc = _clean_loc(e["loc"])
-        if e["type"] == "extra_forbidden" and loc:
-            close = _closest(str(loc[-1]), _allowed_keys(loc))
-            if close:
-                suggested.add(loc[:-1] + (close,))
-    parts = [part for e in errors if not (e["type"] == "missing" and _clean_loc(e["loc"]) in suggested)
-             for part in _describe(e, where)]
-    parts.sort(key=lambda p: (p[0] is None, p[0] or 0))  # stable: pydantic's order within a line
-    return [text for _, text in parts]
-
-
-def _describe_issue(issue: _Issue, where: Where) -> tuple[int | None, str]:
-    field, line = dotted(issue.loc), _locate(issue.loc, where)
-    refs = []
-    for loc in issue.see:
-        ref_line = _locate(loc, where, exact=True)
-        refs.append(f"{dotted(loc)}, line {ref_line}" if ref_line is not None else f"{dotted(loc)}: not in the "
-                                                                                     f"file, the default")
-    if issue.line_last:
-        extra = [f"line {line}"] if line is not None else []
-        return line, f"{field}: {issue.message}" + (f" ({'; '.join(extra + refs)})" if extra or refs else "")
-    located = f"{field} (line {line})" if line is not None else field
-    return line, f"{located}: {issue.message}" + (f" (see {'; '.join(refs)})" if refs else "")
-
-
-
-
-def _toplevel_kind(data: Any) -> str:
-    if isinstance(data, list):
-        return "a list"
-    if isinstance(data, str):
-        return "a single string"
-    if data is None:
-        return "null"
-    return _kind(data)
-
-
-def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
-    """Validate the YAML text of a problem; raise :class:`ProblemError` naming what is wrong.
-
-    Anything wrong with ``text`` raises :class:`ProblemError` and nothing else (see the
-    module's docstring for what is refused and why).
-    """
-    if isinstance(text, (bytes, bytearray)):
-        text = decode_utf8(bytes(text), source)
-    if len(text) > MAX_FILE_BYTES:
-        raise ProblemError(f"{source}: has {len(text)} characters; problem files are limited to "
-                           f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
-    try:
-        data, where = read_yaml(text)
-        if not isinstance(data, dict):
-            raise ProblemError(f"the top level must be a mapping of keys (robot:, start:, goal:, ...), "
-                               f"not {_toplevel_kind(data)}")
-        root = _root_for(data)
-        token = _ROOT.set(root)
-        try:
-            problem = root.model_validate(data)
-        except ValidationError as exc:
-            try:
-                details = joined(_describe_all(exc.errors(), where))
-            except Exception as bug:  # noqa: BLE001 - a bug here must still give the user one line
-                details = joined([f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()])
-                details += f" (message formatting failed: {type(bug).__name__})"
-            raise ProblemError(details) from None
-        finally:
-            _ROOT.reset(token)
-    except ProblemError as exc:
-        raise ProblemError(one_line(f"{source}: {exc}")) from None
-    except RecursionError:
-        raise ProblemError(one_line(f"{source}: nested too deeply to read; refused")) from None
-    if problem.name is None:
-        stem = Path(source).stem if source != "<string>" else "problem"
-        problem = problem.model_copy(update={"name": stem})
-    return problem
-
-
-
-
-def load_problem(path: str | Path) -> Problem:
-    """Read and validate a problem file (see :func:`parse_problem`).
-
-    The size is checked before reading (:data:`MAX_FILE_BYTES`), and reading stops after
-    that many bytes whatever the file is (a device, a pipe), so memory stays bounded.
-    """
-    path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ProblemError(f"{path}: is {size} bytes; problem files are limited to {MAX_FILE_BYTES} bytes "
-                               f"(MAX_FILE_BYTES)")
-        with path.open("rb") as handle:
-            data = handle.read(MAX_FILE_BYTES + 1)
-            while len(data) <= MAX_FILE_BYTES:  # a pipe may deliver its bytes in pieces
-                piece = handle.read(MAX_FILE_BYTES + 1 - len(data))
-                if not piece:
-                    break
-                data += piece
-        if len(data) > MAX_FILE_BYTES:
-            raise ProblemError(f"{path}: is larger than {MAX_FILE_BYTES} bytes; problem files are limited to "
-                               f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
-    except ProblemError:
-        raise
-    except FileNotFoundError:
-        raise ProblemError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ProblemError(f"{path}: is a directory, not a problem file") from None
-    except PermissionError:
-        raise ProblemError(f"{path}: permission denied") from None
-    except OSError as exc:
-        raise ProblemError(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    return parse_problem(decode_utf8(data, str(path)), str(path))
+    def payload(self) -> Payload | None:
+        """The hat as a rigid body held by the gripper, or None without one (or a massless one)."""
+        hat = self.hat
+        return Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2)) if hat is not None and hat.mass_kg > 0 \
+            else None
+
+    def build_model(self) -> pin.Model:
+        """The problem's arm, hat and limits as one ``pinocchio.Model`` (built by the robot section)."""
+        return self.robot.build_model(self.payload(), self.name or "problem")

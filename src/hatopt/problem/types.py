@@ -12,6 +12,9 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
 from pydantic import Strict as StrictValue
 
+MAX_INTERVALS = 5000  # beyond this the NLP would not fit the 2-core machines this runs on
+MAX_LINKS = 12  # the planar arms hatopt builds; more is a typo, not a robot
+
 Number = Annotated[float, StrictValue(), Field(allow_inf_nan=False)]
 Positive = Annotated[float, StrictValue(), Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, StrictValue(), Field(ge=0, allow_inf_nan=False)]

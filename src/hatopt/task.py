@@ -1,0 +1,75 @@
+"""The resolved task: a problem's facts worked out once, for every planner and check to read.
+
+A :class:`~hatopt.problem.Problem` is what the file says; a :class:`Task` is what follows
+from it on the model: the Pinocchio model (limits on it), whether the arm is planar, the goal
+as a pose (position, rotation, whether the orientation is imposed), the start, the duration
+policy and the obstacles. The pipeline builds it once (:func:`resolve`); the baseline, the
+collocation, the checks and the plots take it, so none of them re-derives a fact or imports
+another planner to learn what the goal means.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from hatopt.problem import FixedDuration, FreeDuration, Problem
+from hatopt.problem.obstacles import Scene
+
+
+@dataclass(frozen=True)
+class GoalPose:
+    """Where ``frame`` must be at the end (at rest): a position (2 coordinates for a planar arm,
+    3 in 3-D) and a rotation, imposed only when ``oriented`` (the arm has the joints for it)."""
+
+    frame: str
+    position: np.ndarray
+    rotation: np.ndarray
+    oriented: bool
+    ik_branch: str
+    angle_rad: float | None = None  # a planar goal's angle about z, as the file gives it
+
+
+@dataclass(frozen=True)
+class Task:
+    """One problem resolved on its model (see the module docstring)."""
+
+    problem: Problem
+    model: pin.Model
+    planar: bool
+    goal: GoalPose
+    q_start: np.ndarray
+    duration: FixedDuration | FreeDuration
+
+    @property
+    def name(self) -> str:
+        return self.problem.name
+
+    @property
+    def free_time(self) -> bool:
+        return isinstance(self.duration, FreeDuration)
+
+    @property
+    def scene(self) -> Scene | None:
+        return self.problem.scene
+
+    @property
+    def hat(self):
+        return self.problem.hat
+
+    def with_problem(self, problem: Problem) -> Task:
+        """The same model with another variant of the problem's settings (mesh, solver, duration)."""
+        return resolve(problem, self.model)
+
+
+def resolve(problem: Problem, model: pin.Model | None = None) -> Task:
+    """Resolve ``problem`` once: build its model (unless given) and its goal pose."""
+    model = problem.build_model() if model is None else model
+    goal = problem.goal
+    angle = math.radians(goal.orientation_deg) if problem.robot.planar else None
+    pose = GoalPose(goal.frame, np.asarray(goal.position_m, float), goal.rotation(),
+                    problem.robot.controls_orientation(), goal.ik_branch, angle)
+    return Task(problem, model, problem.robot.planar, pose, problem.q_start, problem.duration)
