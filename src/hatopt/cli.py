@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import sys
+import time
 from pathlib import Path
 
 import click
@@ -34,6 +36,14 @@ err = Console(stderr=True, highlight=False, markup=False)
 out = Console(highlight=False, markup=False)
 if not out.is_terminal:
     out.width = 120  # pipes and CI logs: keep the summary table unwrapped
+
+
+def _progress(text: str) -> None:
+    """With HATOPT_PROGRESS_LINES=1, also print each stage and solver iteration as a plain
+    timestamped line on stderr ("12:00:01 hat_3r: Ipopt iteration 1"), for scripts and tests
+    that read a pipe, where the live status shows nothing. Off by default: errors stay one line."""
+    if os.environ.get("HATOPT_PROGRESS_LINES") == "1":
+        print(f"{time.strftime('%H:%M:%S')} {text}", file=sys.stderr, flush=True)
 
 
 def _load(path: str, backend: str | None = None, compile: bool | None = None):
@@ -75,9 +85,11 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     problem = _load(path, backend, compile)
     solver_name = BACKENDS[problem.solver.backend].label
     building = "building the NLP" + (" (and compiling it, once per problem: about a minute)" if problem.solver.compile else "")
+    _progress(f"{problem.name}: {building}")
     with err.status(f"{problem.name}: {building}…") as status:
         def on_iteration(k: int) -> None:
             status.update(f"{problem.name}: {solver_name} iteration {k}")
+            _progress(f"{problem.name}: {solver_name} iteration {k}")
 
         try:
             outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)

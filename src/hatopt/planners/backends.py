@@ -151,15 +151,19 @@ class NlpSolution:
 
 class _IterationCounter(ca.Callback):
     """Iteration callback that forwards the iteration number to ``target`` (set per solve:
-    a solver, and its callback, outlive the solve that created them)."""
+    a solver, and its callback, outlive the solve that created them).
+
+    CasADi swallows an exception raised in the callback (Ipopt then just stops with
+    User_Requested_Stop), so a Ctrl-C during the iterations would become a failed solve whose
+    results get written; the callback keeps the exception for ``solve_nlp`` to raise instead."""
 
     def __init__(self, nx: int, ng: int, np_: int):
         ca.Callback.__init__(self)
-        self._nx, self._ng, self._np, self.target, self._count = nx, ng, np_, None, 0
+        self._nx, self._ng, self._np, self.target, self._count, self.error = nx, ng, np_, None, 0, None
         self.construct("iteration_counter", {})
 
     def start(self, target) -> None:
-        self.target, self._count = target, 0
+        self.target, self._count, self.error = target, 0, None
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -180,9 +184,13 @@ class _IterationCounter(ca.Callback):
         return ca.Sparsity.dense(sizes[name], 1)
 
     def eval(self, arg):
-        self._count += 1
-        if self.target is not None:
-            self.target(self._count)
+        try:
+            self._count += 1
+            if self.target is not None:
+                self.target(self._count)
+        except BaseException as error:  # noqa: BLE001 - Ctrl-C above all: stop now, raise after the solve
+            self.error = error
+            return [1]
         return [0]
 
 
@@ -265,10 +273,15 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     try:
         with _option_errors(backend.name):  # Fatrop reads its options only when it starts
             sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
+        error = counter.error
     finally:
         counter.start(None)
     solve_time = time.perf_counter() - t_solve
     stats = solver.stats()
+    if error is not None:
+        raise error
+    if stats.get("return_status") == "User_Requested_Stop":  # a Ctrl-C that reached CasADi, not our callback
+        raise KeyboardInterrupt
     g_value = np.array(sol["g"]).ravel()
     if to_blocks is not None:
         g_value = to_blocks(g_value)
