@@ -12,7 +12,8 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from hatopt.outputs import plots
+from hatopt.outputs import plots, workspace
+from hatopt.outputs.plots import planar
 from hatopt.planners.baseline import plan_baseline
 from hatopt.problem import load_problem
 from hatopt.planners.schemes import HermiteSimpson
@@ -64,13 +65,13 @@ def test_plot_solution_writes_valid_images(setup, tmp_path):
 def test_orientation_mask_contains_goal_and_not_far_points(setup):
     problem, model, _, _ = setup
     xs = np.linspace(-1.0, 1.0, 201)  # 1 cm cells; the goal (0, 0.5) lies on a grid node
-    mask = plots.orientation_mask(model, xs, xs, problem.goal_angle_rad)
+    mask = workspace.orientation_mask(model, xs, xs, problem.goal_angle_rad)
     gx, gy = problem.goal.position_m
     assert mask[np.argmin(abs(xs - gy)), np.argmin(abs(xs - gx))]
     assert not mask[np.argmin(abs(xs - 0.95)), np.argmin(abs(xs - 0.95))]  # beyond the arm's 0.8 m reach
     # gripper at the shoulder: the wrist point 0.1 m away needs a folded elbow (q2 = 180°, limit 150°)
     assert not mask[np.argmin(abs(xs - 0.0)), np.argmin(abs(xs - 0.0))]
-    far = plots.orientation_mask(model, [5.0], [5.0], problem.goal_angle_rad)
+    far = workspace.orientation_mask(model, [5.0], [5.0], problem.goal_angle_rad)
     assert not far.any()
 
 
@@ -79,8 +80,8 @@ def test_orientation_mask_agrees_with_planar_ik(setup):
     xs = np.linspace(-0.83, 0.81, 29)
     ys = np.linspace(-0.79, 0.85, 29)
     for angle in (problem.goal_angle_rad, 0.3):
-        fast = plots.orientation_mask(model, xs, ys, angle)
-        exact = plots.orientation_mask(model, xs, ys, angle, exact=True)
+        fast = workspace.orientation_mask(model, xs, ys, angle)
+        exact = workspace.orientation_mask(model, xs, ys, angle, exact=True)
         assert exact.any() and (~exact).any()
         np.testing.assert_array_equal(fast, exact)
 
@@ -94,20 +95,20 @@ def test_gripper_positions_match_pinocchio(setup):
     for qi in q:
         pin.framesForwardKinematics(model, data, qi)
         expected.append(data.oMf[model.getFrameId("gripper")].translation[:2].copy())
-    np.testing.assert_allclose(plots.gripper_positions(model, q), np.array(expected), atol=1e-12)
+    np.testing.assert_allclose(workspace.gripper_positions(model, q), np.array(expected), atol=1e-12)
 
 
 def test_hat_at_goal_lies_over_the_head(setup):
     """At the goal (180°) the brim runs from the gripper towards -x and the crown is above it."""
     problem, model, plan, _ = setup
     data = model.createData()
-    points, rot = plots.forward_points(model, data, plan.goal_solution.q)
+    points, rot = planar.forward_points(model, data, plan.goal_solution.q)
     np.testing.assert_allclose(points[-1], problem.goal.position_m, atol=1e-9)
-    brim, crown = plots.hat_outline(problem.hat, points[-1], rot)
+    brim, crown = planar.hat_outline(problem.hat, points[-1], rot)
     gx, gy = problem.goal.position_m
     np.testing.assert_allclose(brim, [[gx, gy], [gx - problem.hat.brim_width_m, gy]], atol=1e-9)
     assert np.all(crown[:, 1] >= gy - 1e-9) and crown[:, 1].max() == pytest.approx(gy + problem.hat.crown_height_m)
     assert crown[:, 0].mean() == pytest.approx(gx - problem.hat.brim_width_m / 2)
-    centre, radius = plots.head_circle(problem)
+    centre, radius = planar.head_circle(problem)
     assert centre[0] == pytest.approx(gx - problem.hat.brim_width_m / 2) and radius > 0
     assert math.isclose(np.linalg.det(rot), 1.0)

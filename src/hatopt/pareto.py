@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from hatopt.checks.diagnose import precheck
-from hatopt.outputs.files import atomic_path, write_text
+from hatopt.outputs.files import write_text
+from hatopt.outputs.plots.pareto import plot_pareto
 from hatopt.pipeline import plan
-from hatopt.outputs.plots import plt
 from hatopt.problem import Problem
 
 DEFAULT_POINTS = 8
@@ -50,23 +50,4 @@ def write_sweep(folder: Path, data: dict) -> list[Path]:
         f"{r['duration_s']:.6g},{r['effort']:.8g},{int(r['feasible'])},{r['iterations']}" for r in data["points"]]
     written = [write_text(folder / "pareto.json", json.dumps(data, indent=2) + "\n"),
                write_text(folder / "pareto.csv", "\n".join(lines) + "\n")]
-    fig, ax = plt.subplots(figsize=(7.0, 4.6))
-    durations = np.array([r["duration_s"] for r in data["points"]])
-    efforts = np.array([r["effort"] for r in data["points"]])
-    ok = np.array([r["feasible"] for r in data["points"]])
-    ax.plot(durations, efforts, "-", color="#1f77b4", lw=1.5, label="minimum effort at a fixed duration")
-    ax.scatter(durations[ok], efforts[ok], color="#1f77b4", zorder=3, label="feasible (verified)")
-    if (~ok).any():
-        ax.scatter(durations[~ok], efforts[~ok], marker="x", color="#d62728", zorder=3, label="not feasible")
-    ax.axvline(data["minimum_time_s"], color="#d62728", ls="--", lw=1.2,
-               label=f"minimum time T* = {data['minimum_time_s']:.3f} s")
-    ax.set_xlabel("duration T (s)")
-    ax.set_ylabel("effort ∫Στ² dt (N²·m²·s)")
-    ax.set_title(f"{data['problem']}: effort against duration")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8.5)
-    fig.tight_layout()
-    with atomic_path(folder / "pareto.png") as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return written + [folder / "pareto.png"]
+    return written + [plot_pareto(folder / "pareto.png", data)]
