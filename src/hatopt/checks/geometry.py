@@ -9,99 +9,12 @@ penetrating) between every *moving body* and every *obstacle* of a :class:`Scene
   distances between extruded 3-D shapes placed by Pinocchio's forward kinematics, sampled
   along a whole trajectory. Nothing is shared with the smooth side except the dimensions.
 
-Geometry (world xy-plane, the arm's plane of motion):
+Geometry (world xy-plane, the arm's plane of motion): obstacles are circles, boxes and
+capsules; the moving bodies (:func:`moving_bodies`) are the links (capsules), the brim and
+the crown (boxes). Every body and obstacle is a *rounded box* (:class:`Body`), so that one
+smooth point-to-body bound serves every pair.
 
-* obstacles: :class:`Circle`, :class:`Box` (possibly rotated) and :class:`Capsule`;
-* moving bodies (:func:`moving_bodies`): link i is a capsule of radius ``link_radius_m`` from
-  joint i to joint i+1 (the last link ends at the gripper); the **brim** is a box
-  ``brim_width × brim_thickness`` from the gripper along the gripper's +x axis, centred on
-  that axis; the **crown** is a box ``crown_width × crown_height`` on the gripper's -y side
-  (gripper-frame y in [-crown_height, 0]), centred on the brim's midpoint. The hat's
-  dimensions come from the problem's :class:`~hatopt.problem.Hat` section.
-
-Every body and obstacle is a *rounded box*: a box of half-sizes (hx, hy), hx >= hy >= 0,
-dilated by a radius rho, in its own frame (circle: hx = hy = 0; capsule: hy = 0; box: rho = 0).
-
-The smooth formulation and its guarantee
-----------------------------------------
-Let m be the margin and eps = :data:`SMOOTHING_M`. The one primitive is a smooth lower bound
-``sd_lb(p, B) <= sd(p, B)`` of the signed distance from a point p to a rounded box B (exact
-formula ``sd = |(relu(|x|-hx), relu(|y|-hy))| + min(max(|x|-hx, |y|-hy), 0) - rho`` in B's
-frame), proved term by term:
-
-* relu(s)^2 is replaced by tau(s) = s^2 (1 + s / sqrt(s^2 + eps^2)) / 2, which is <= relu^2 for
-  s >= 0 and exceeds it by less than eps^2/4 for s < 0; so the sum D2 of the four tau terms
-  minus eps^2/2 per axis with h > 0 is <= E^2 (E the Euclidean part) and > -eps^2. Per axis
-  with h = 0 the two terms sum to s^2 exactly (no correction).
-* E >= D2 / sqrt(D2 + kappa) with kappa = (the corrections) + eps^2 > -D2: it is <= sqrt(D2) when
-  D2 >= 0 and negative otherwise. No min/max/abs/if anywhere: C-infinity in q.
-* the interior term (boxes only; for capsules and circles min(M, 0) = 0 exactly) uses
-  |s| >= s^2 / sqrt(s^2 + eps^2), max(a, b) >= (a + b + that(a - b)) / 2 and
-  min(a, 0) >= (a - sqrt(a^2 + eps^2)) / 2, all lower bounds, and min(., 0) is monotone.
-
-The bound is off by about 1.5 eps^2 / d at a distance d from the box core: with eps = 0.1 mm,
-0.14 um for the head's centre 0.115 m under the brim at the goal, 0.75 um for a torso corner
-2 cm from the brim. Its curvature is bounded (tau'' <= 4) except within ~eps of a core (a box's
-surface, a link's centre line): deep inside a body, never at a feasible point (d >= m there).
-
-Constraints for a pair (moving body P, obstacle O), each of the form ``sd_lb(...) - offset``,
-with m the margin and m' = max(m, COVER_MARGIN_FLOOR_M):
-
-* **O a circle** (centre c, radius r): one constraint ``sd_lb(c, P) - r - m``. Since
-  sd(P, O) = sd(c, P) - r exactly for a disc, this is a lower bound of clearance - m for
-  *every* q, penetration included.
-* **O a box or capsule** (polygonal core plus rounding):
-  (a) every core vertex v of P if P is a box (brim, crown): ``sd_lb(v, O) - rho_P - m'``;
-  (b) every core vertex w of O (box corners, capsule ends): ``sd_lb(w, P) - rho_O - m``;
-  (c) points s_j inside P (:func:`interior_samples`; for a link, evenly along its centre
-  line, both joints included): ``sd_lb(s_j, O) - d_j - m'``, with d_j the radius of the
-  largest disc about s_j inside P.
-
-  *When P and O are apart* their closest pair of points (two convex polygons, their cores
-  once the roundings are peeled off) involves a vertex of one of them: a joint, a hat corner
-  or an obstacle vertex. So the minimum over (a), (b) and the joints in (c) is exactly
-  clearance - m, up to the smoothing, and every other (c) is >= clearance - m (the disc of
-  radius d_j about s_j lies inside P, so s_j is d_j farther from O than P is).
-  *When they overlap* some point x of O lies in P. The samples are chosen so that the discs
-  of radius d_j + m' about the s_j, with the discs of radius rho_P + m' about P's corners,
-  cover all of P — checked at construction on a 0.5 mm grid with the radii shrunk by the
-  grid's half-diagonal, which makes the check a proof. So x lies in one of those discs,
-  whose constraint is then <= sd(s_j, O) - (d_j + m') < |s_j - x| - (d_j + m') <= 0 (strict for
-  x inside O; shapes that only touch are apart, at clearance 0 < m).
-  Along a capsule's centre line this needs a spacing <= 2 sqrt(m' (2 rho + m')) (7.5 cm for a
-  2.5 cm link radius and a 2 cm margin); for a box of half-thickness hy the same with
-  rho -> hy, plus its ends; a box thick for the margin gets more rows.
-  Hence **g >= 0 implies clearance >= m** at every configuration, however far from the
-  nominal motion. The pair's minimum is a lower bound of clearance - m whenever the pair is
-  apart (the tests check it against coal at random configurations); when it overlaps the
-  minimum is negative but need not reach the penetration depth.
-
-For the 3R arm with the hat against a circle and a box (margin 2 cm): 5 + 49 = 54 rows. With
-``margin_m`` below the floor (1 cm) the (a) and (c) rows are conservative by floor - margin;
-the spacing would otherwise grow without bound.
-
-Bookkeeping: a link's first joint is the previous link's last (same point, same radius), so
-its rows are filed once, under the earlier link's pair; rows that do not depend on q (the
-shoulder against a fixed torso) are dropped after checking they hold — a violated one raises
-``ValueError``, no motion can fix it. :func:`smooth_pair_clearance` puts both back for
-pair-by-pair comparisons.
-
-The coal verification
----------------------
-Planar shapes are extruded along z to a common height H (:func:`extrusion_height`, several
-times the scene's size): box -> ``coal.Box``, the links and capsule obstacles ->
-``coal.Capsule`` turned into the plane, and a circle -> an *upright* ``coal.Capsule`` (its
-z = 0 section is the disc). Each z = 0 section equals the shape's projection, so a 3-D
-distance equals the 2-D one, and while the 2-D penetration depth is below H/2 escaping along z
-is never shorter, so penetration depths agree too (except two in-plane *capsules* whose centre
-lines cross, where coal's depth is capped at the sum of their radii). ``coal.distance``
-returns the signed distance (negative penetration depth by EPA) for these pairs; the tests
-check it against hand-computed values, penetrations included.
-
-Two coal 3.0.3 pitfalls avoided here: a penetrating ``Capsule``/``Cylinder`` pair sometimes
-comes back with the depth of escaping along z (-H/2 - r, in either argument order), hence the
-upright capsule for discs; and ``ComputeDistance`` keeps raw pointers to its shapes, so
-:class:`CoalScene` holds them.
+Proof of the guarantee, the cover argument and the coal pitfalls: docs/clearance.md.
 """
 
 from __future__ import annotations
@@ -122,7 +35,7 @@ if TYPE_CHECKING:  # the hat's dimensions come from the problem file; only its t
     from hatopt.problem.schema import Hat
 from hatopt.model.robots import GRIPPER_FRAME, is_planar_z, link_lengths
 
-SMOOTHING_M = 1e-4  # eps of the smooth lower bounds (see the module docstring)
+SMOOTHING_M = 1e-4  # eps of the smooth lower bounds (see docs/clearance.md)
 COVER_MARGIN_FLOOR_M = 0.01  # interior samples are spaced as if the margin were at least this
 COVER_GRID_M = 5e-4  # grid of the numerical cover check
 
@@ -246,7 +159,7 @@ def _relu2(s):
 
 def sd_lower_bound(x, y, hx: float, hy: float, radius: float):
     """Smooth lower bound of the signed distance from the point (x, y) (in the body's frame) to
-    the rounded box (hx, hy, radius). CasADi expressions or floats; see the module docstring."""
+    the rounded box (hx, hy, radius). CasADi expressions or floats; proof: docs/clearance.md."""
     d2 = 0.0
     correction = 0.0
     for s, h in ((x, hx), (y, hy)):
@@ -488,8 +401,8 @@ def clearance_constraints(model: pin.Model, sym, scene: Scene, hat: Hat | None, 
     (SX or MX, e.g. the state at one collocation node) or numbers (then g is a DM). Each name
     is ``"<body>/<obstacle>"`` or ``"<body>/<obstacle>:<feature>"``; the part before ':' names
     the pair (:func:`pair_of`). A violated constraint that does not depend on q (the shoulder
-    against a torso too close) raises ``ValueError``. See the module docstring for the
-    formulation and the proof.
+    against a torso too close) raises ``ValueError``. The formulation and its proof:
+    docs/clearance.md.
     """
     f, names = clearance_function(model, scene, hat, sym)
     return f(q), names
@@ -535,7 +448,7 @@ _ROT_Z_TO_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # 
 def _coal_geometry(body: Body, height: float):
     """The coal shape of a body, and its rotation in the body frame (capsules lie along x)."""
     if body.kind == "disc":  # an upright capsule: exact (analytic) against the links, unlike
-        return coal.Capsule(body.radius, height), np.eye(3)  # coal.Cylinder (see the module docstring)
+        return coal.Capsule(body.radius, height), np.eye(3)  # coal.Cylinder (see docs/clearance.md)
     if body.radius == 0:
         return coal.Box(2 * body.hx, 2 * body.hy, height), np.eye(3)
     if body.kind == "segment":
