@@ -6,38 +6,12 @@ Three versions of ``tau = M(q) qdd + V(q, qd) + G(q)`` for the planar two-link a
 * :func:`closed_form_terms` -- a consistent derivation for a general centre of mass (COM)
   position ``l_i`` and rotational inertia ``I_i`` about the COM;
 * :func:`pinocchio_terms` -- ``pin.crba``, ``pin.rnea`` and ``pin.computeGeneralizedGravity``
-  on the same :func:`hatopt.robots.planar_arm` model.
+  on the same :func:`hatopt.model.robots.planar_arm` model.
 
 :class:`TwoLinkParams` is read from the Pinocchio model (:meth:`TwoLinkParams.from_model`)
 so the same numbers go into all three.
 
-Derivation (joint i about z, link i along x, gravity ``g`` along -y, ``C12 = cos(q1+q2)``).
-COM positions::
-
-    p_c1 = l1 (C1, S1)
-    p_c2 = a1 (C1, S1) + l2 (C12, S12)
-
-Mass matrix ``M = sum_i m_i Jv_ci^T Jv_ci + Jw_i^T I_i Jw_i`` with ``Jw_1 = [1 0]``,
-``Jw_2 = [1 1]``::
-
-    M11 = m1 l1^2 + I1 + m2 (a1^2 + l2^2 + 2 a1 l2 C2) + I2
-    M12 = M21 = m2 (l2^2 + a1 l2 C2) + I2
-    M22 = m2 l2^2 + I2
-
-Velocity terms from the Christoffel symbols ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)``,
-``V_i = sum_jk c_ijk qd_j qd_k``. With ``h = m2 a1 l2`` the only non-zero derivatives are
-``dM11/dq2 = -2 h S2`` and ``dM12/dq2 = -h S2``, so ``c_112 = c_121 = -h S2``, ``c_122 = -h S2``,
-``c_211 = h S2`` and the others vanish::
-
-    V1 = -h S2 (2 qd1 qd2 + qd2^2)
-    V2 =  h S2 qd1^2
-
-(the qd1 qd2 coefficient is ``c_112 + c_121 = 2 b_1,12 = dM11/dq2``, not half of it.)
-
-Gravity ``G = dU/dq`` with ``U = g (m1 y_c1 + m2 y_c2)``::
-
-    G1 = g [(m1 l1 + m2 a1) C1 + m2 l2 C12]
-    G2 = g m2 l2 C12
+The closed form is derived, and the tutorial's errors are listed, in docs/tutorial-errata.md.
 """
 
 from __future__ import annotations
@@ -183,7 +157,10 @@ def tutorial_terms(p: TwoLinkParams, q, v, gravity_form: str = "final") -> Terms
 
 
 def closed_form_terms(p: TwoLinkParams, q, v) -> Terms:
-    """M, V, G of the 2R arm for a general COM position ``l_i`` and inertia ``I_i`` (see module doc)."""
+    """M, V, G of the 2R arm for a general COM position ``l_i`` and inertia ``I_i``.
+
+    Derivation: docs/tutorial-errata.md.
+    """
     c1, _s1, c2, s2, c12 = _trig(q)
     qd1, qd2 = float(v[0]), float(v[1])
     m1, m2, a1, l1, l2, I1, I2, g = p.m1, p.m2, p.a1, p.l1, p.l2, p.I1, p.I2, p.g
