@@ -27,8 +27,8 @@ CLEARANCE_RATE_HZ = 1000.0  # coal checks the clearance at this rate over the wh
 CLEARANCE_TOL_M = 1e-6
 # The optimiser imposes the clearance at the nodes only and keeps this much beyond the margin
 # there, so that between the nodes (seen by the 1 kHz coal check) it stays above the margin.
-# Imposing it also at interior points instead costs 4x per iteration (12x12 Hessian blocks);
-# on hat_3r_head at 50 intervals the dip between nodes is about 0.3 mm.
+# Imposing it at interior points too would cost more per iteration (larger Hessian blocks);
+# the dip between nodes it has to cover: docs/measurements.md.
 CLEARANCE_GUARD_M = 2e-3
 
 

@@ -7,20 +7,9 @@ therefore re-implements what the planners need on top of the numbers stored in a
 gravity), using Pinocchio's conventions: spatial vectors (linear, angular) in each joint's
 local frame and gravity entered as the base acceleration ``-g``.
 
-SX or MX, measured (casadi 3.8.2, this machine; median microseconds per call from Python;
-"jac" is ``f.jacobian()`` of tau in (q, v, a), "map" is ``f.map(101)`` on 101 nodes):
-
-    arm        sym        build    rnea    jac   map    jac of map
-    3R         SX          7 ms     34      38    113      225
-    3R         MX         18 ms     44      72   1089     4306
-    3R         MX+expand  10 ms     34      37    114      217
-    talos_arm  SX         25 ms     38      71    344     3718
-    talos_arm  MX         70 ms     58     248   2360    27140
-    talos_arm  MX+expand  37 ms     38      73    344     3666
-
-A single call is mostly Python overhead (~35 us); per node of a map, SX is 7-10x faster than
-MX and 7x on the Jacobian. MX+expand yields the very same SX graph (132 and 1155 rnea
-instructions), only built more slowly. So the default is SX.
+The default symbol type is SX: mapped over the nodes it evaluates several times faster than
+MX, and MX expanded gives the same SX graph, only built more slowly (measured:
+docs/measurements.md).
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """NLP solver backends behind one call: Ipopt (the reference, the default) and Fatrop.
 
-Both solve the same NLP of :class:`hatopt.collocation.Transcription`; what differs is its
+Both solve the same NLP of :class:`hatopt.planners.collocation.Transcription`; what differs is its
 layout. Ipopt takes the plain layout (knots shared between intervals) and a general sparse
 linear solver (MUMPS). Fatrop takes the stagewise layout, told its stage sizes N, nx, nu, ng
 ("manual" structure, so nothing is left to detection), and factorises each Newton system by
 a Riccati recursion over the stages, linear in N. Its gap-closing constraints must read
-x_k+1 - F(x_k, u_k) = 0 (coefficient +1 on x_k+1; measured: -1 is refused).
+x_k+1 - F(x_k, u_k) = 0 (coefficient +1 on x_k+1; Fatrop refuses -1: docs/measurements.md).
 
 :func:`solve_nlp` returns what both have in common: the point, the constraint values in the
 transcription's own block order, success, a status code and its meaning, iterations and
@@ -28,13 +28,9 @@ import numpy as np
 
 from hatopt.planners.compiled import compiled_nlpsol, library_key
 
-# Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise.
-# Measured alternatives (iterations on hat_3r / weak_shoulder /
-# min_time / head, and hat_3r at N = 400): default 26 / 23 / 31 / 235, 27; mu_init 1e-3
-# 23 / 27 / 26 / 159, 33 (N = 400 solve 1.17 -> 1.45 s); mu_strategy adaptive 17 / 24 / 33 / 285.
-# No option wins everywhere, so the default stays and hat_3r_head sets mu_init in its file.
-# Linear solver: SPRAL (also in the casadi wheel) takes 0.58 s at N = 50 and 5.3 s at N = 400
-# against MUMPS's 0.11 s and 1.1 s (same iterations; OMP settings make no difference): MUMPS.
+# Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise:
+# no barrier option wins on every shipped problem (hat_3r_head sets mu_init in its file), and
+# MUMPS is several times faster than SPRAL here. Measured: docs/measurements.md.
 DEFAULT_IPOPT_OPTIONS = {
     "tol": 1e-8,
     "constr_viol_tol": 1e-9,
@@ -42,12 +38,10 @@ DEFAULT_IPOPT_OPTIONS = {
     "sb": "yes",
 }
 
-# Fatrop's options have Ipopt's names (tol, constr_viol_tol, mu_init, bound_push, ...).
-# Measured, iterations on hat_3r / weak_shoulder / min_time / head: with tol 1e-8, Fatrop's
-# default mu_init 51 / 60 / 598 / 240, mu_init 1e-2 33 / 37 / 383 / 363, 1e-3 37 / 37 / 378 /
-# 405, and at 30 intervals minimum time stalls with the dual infeasibility at 1.6e-7 (Fatrop's
-# tolerance is unscaled, Ipopt's is scaled). tol 1e-7 with mu_init 1e-2: 28 / 32 / 43 / 355, the
-# same optimum as Ipopt to 3e-6 (effort) and 1e-4 (minimum time).
+# Fatrop's options have Ipopt's names (tol, constr_viol_tol, mu_init, bound_push, ...). Its
+# tolerance is unscaled, so tol 1e-8 can stall (minimum time); tol 1e-7 with mu_init 1e-2 took
+# the fewest iterations over the shipped problems, to Ipopt's optimum. Measured:
+# docs/measurements.md.
 DEFAULT_FATROP_OPTIONS = {
     "tol": 1e-7,
     "constr_viol_tol": 1e-9,

@@ -1,4 +1,4 @@
-"""Hat placement as a direct-collocation optimal control problem (solved by ``solvers``).
+"""Hat placement as a direct-collocation optimal control problem (solved by ``backends``).
 
 Transcription (:class:`Transcription`): a scheme from ``schemes`` (Hermite–Simpson by
 default, trapezoidal, Radau) on a mesh of N intervals whose lengths are fractions of the
@@ -19,15 +19,8 @@ rest (v = a = 0) with the gripper at the goal pose (planar: position and, with 3
 more, the angle; in 3-D: position and rotation).
 Obstacle clearance, when the problem has a scene, is a path constraint at every node.
 
-Torques as expressions or as variables, measured on hat_3r (median of 3 solves, this
-machine): with tau = RNEA(q, v, a) as expressions, 29 iterations / 116 ms at N = 50 and
-26 / 495 ms at N = 200; with tau as extra variables and RNEA(q, v, a) = tau as equality
-constraints, 32 / 122 ms and 28 / 511 ms, to the same optimum (effort equal to 1e-5).
-Solve times tie; the expression form has a quarter fewer variables, so it is the one kept.
-Measured again on the 7-joint Talos arm (N = 50, Ipopt): torque variables make the Hessian
-1.6x cheaper (0.70 vs 1.15 s per solve) and halve the build (6.7 vs 12.8 s), but take 57
-iterations instead of 50 to a worse local optimum (normalised cost 0.1544 vs 0.1467):
-2.2 vs 2.6 s, not a gain worth a worse plan.
+Torques stay expressions rather than extra variables: as fast on the 3R arm with a quarter
+fewer variables, and a better optimum on the 7-joint arm (measured: docs/measurements.md).
 
 The objective is a weighted sum of named terms integrated by the scheme's quadrature
 (effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T), each divided by its value on the

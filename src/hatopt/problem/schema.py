@@ -197,8 +197,8 @@ class Objective(Strict):
     power: NonNegative = 0.0  # integral of sum (tau_i v_i)^2 dt, a smooth stand-in for energy
     # integral of sum (da_i/dt)^2 dt. The small default is a regulariser: without it the
     # minimum-effort plan lets the accelerations ring between knots and midpoints (a mode
-    # Hermite–Simpson barely sees), which the re-integration check rejects. It costs ~3 %
-    # effort on hat_3r; 0 switches it off.
+    # Hermite–Simpson barely sees), which the re-integration check rejects. Its cost in
+    # effort: docs/measurements.md; 0 switches it off.
     jerk: NonNegative = 1e-4
     # with ``duration_s: free`` the objective is T (normalised by the baseline's duration) plus
     # the terms above multiplied by this factor, a small regulariser that makes the optimum unique

@@ -263,9 +263,9 @@ def plot_snapshots(problem, model, path: Path, trajectories: dict, n_snapshots: 
 class _BlitPillowWriter(animation.PillowWriter):
     """A PillowWriter that grabs the canvas as it stands instead of re-rendering the figure.
 
-    ``PillowWriter.grab_frame`` calls ``savefig`` (a full redraw, ~0.1 s a frame here, mostly
-    tick labels); :func:`animate` instead restores a pre-rendered background and draws only
-    the moving artists, then hands the canvas pixels to the writer. If a future matplotlib
+    ``PillowWriter.grab_frame`` calls ``savefig`` (a full redraw, mostly tick labels; timing:
+    docs/measurements.md); :func:`animate` instead restores a pre-rendered background and
+    draws only the moving artists, then hands the canvas pixels to the writer. If a future matplotlib
     changes the writer's internals this falls back to the ordinary (slower) grab.
     """
 
