@@ -30,8 +30,8 @@ Cases (each timed over ``repeats`` runs; the median and the spread are reported)
 
 Then least-squares fits on log-log over the hat cases, per path, give the exponents p of
 time-per-iteration ∝ N^p and solve time ∝ N^p (and of the build time and of both parts of
-the split). The figures are compared with the issue's targets as ratios (≤ 1 meets it);
-nothing here asserts on a timing.
+the split). The figures are compared with the project's speed targets (``TARGETS``) as
+ratios (≤ 1 meets it); nothing here asserts on a timing.
 
 Results are printed as tables and written atomically to ``results/bench.json``.
 ``hatopt bench [--short] [--repeats K] [--out PATH]``; exit code 0 when every timed run
@@ -71,7 +71,7 @@ CLI_TIMEOUT_S = 600
 # of t_wall_total they do not account for is Ipopt's iteration and its linear solver (MUMPS)
 FUNCTION_EVAL_KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
 
-# the issue's targets, for context only: printed as ratios, never asserted
+# the project's speed targets, for context only: printed as ratios, never asserted
 TARGETS = {
     "solve_time_s_N50": 0.150,
     "solve_time_s_N400": 1.2,
@@ -687,7 +687,7 @@ def render(results: dict, console=None) -> None:
         if e["local_time_per_iteration"]:
             console.print("  local time/iteration exponents: " + ", ".join(
                 f"{x['from']}→{x['to']}: {fmt(x['time_per_iteration'])}" for x in e["local_time_per_iteration"]))
-    console.print("Targets (issue, for context; ratio = measured / target, ≤ 1 meets it):")
+    console.print("Targets (for context; ratio = measured / target, ≤ 1 meets it):")
     for r in results["targets"]:
         mark = "[green]meets[/]" if r["ratio"] <= 1 else "[red]misses[/]"
         console.print(f"  {r['target']}: measured {r['measured']:.4g}, ratio {r['ratio']:.2f} {mark}")

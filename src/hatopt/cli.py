@@ -1,6 +1,6 @@
 """The ``hatopt`` command line: solve, compare, pareto, workspace, validate, eom, bench.
 
-Exit codes (``../shared/design.md``): 0 solved and feasible; 1 solved but not feasible,
+Exit codes: 0 solved and feasible; 1 solved but not feasible,
 the goal impossible, or the solver failed (the report still says why); 2 bad input.
 Errors are one line on stderr, never a traceback.
 """

@@ -1,7 +1,7 @@
 """Cost reports: ``report.json`` (the contract other tools read), ``report.md``, trajectory CSVs.
 
 The JSON holds one object per planner under ``"planners"`` with the verifier's figures
-and the solver's record (see ``../shared/design.md``); the Markdown is the same table a
+and the solver's record; the Markdown is the same table a
 student can paste; each ``trajectory_PLANNER.csv`` has the header
 ``t,q1..qn,v1..vn,a1..an,tau1..taun`` and enough rows to redraw every plot.
 """
