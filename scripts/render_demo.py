@@ -28,7 +28,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def _plans(problem, cache: Path | None, save: Path | None):
     if cache is not None:
         d = np.load(cache)
-        return {name: SampledTrajectory(d[f"{name}_t"], d[f"{name}_q"]) for name in ("baseline", "optimum")}, {}
+        names = ("baseline", "optimum")
+        return ({name: SampledTrajectory(d[f"{name}_t"], d[f"{name}_q"]) for name in names},
+                {name: str(d[f"{name}_note"]) for name in names if f"{name}_note" in d})
     from hatopt.diagnose import precheck
     from hatopt.pipeline import plan
 
@@ -50,6 +52,8 @@ def _plans(problem, cache: Path | None, save: Path | None):
         for name, tr in trajectories.items():
             t = np.linspace(0.0, tr.duration, 301)
             out[f"{name}_t"], out[f"{name}_q"] = t, tr.sample(t)["q"]
+            if name in notes:
+                out[f"{name}_note"] = np.array(notes[name])
         np.savez(save, **out)
     return trajectories, notes
 

@@ -23,9 +23,10 @@ import html as html_escape
 import json
 import math
 import time
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -65,7 +66,7 @@ def _translation(p) -> np.ndarray:
 
 
 def _rgb_int(rgba) -> int:
-    r, g, b = (int(round(255 * float(np.clip(c, 0.0, 1.0)))) for c in rgba[:3])
+    r, g, b = (round(255 * float(np.clip(c, 0.0, 1.0))) for c in rgba[:3])
     return (r << 16) + (g << 8) + b
 
 
@@ -101,8 +102,10 @@ def write_html(scene: RobotScene, plans: Mapping[str, object], path, fps: float 
     visual meshes are 160k triangles, 4.5 MB of page). ``titles``: the selector's names of the
     plans; ``notes``: a line shown under the controls for each plan (e.g. its cost).
     """
-    import meshcat
-    import meshcat.geometry as mg
+    with warnings.catch_warnings():  # meshcat's server module imports a deprecated pyzmq module; no server runs here
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.geometry as mg
 
     t0 = time.perf_counter()
     titles = {**PLAN_TITLES, **(titles or {})}
@@ -119,7 +122,7 @@ def write_html(scene: RobotScene, plans: Mapping[str, object], path, fps: float 
     sampled = {}
     for name in names:
         duration = float(plans[name].duration)
-        n = max(2, int(math.ceil(duration * fps)) + 1)
+        n = max(2, math.ceil(duration * fps - 1e-6) + 1)
         t = np.linspace(0.0, duration, n)
         sampled[name] = (t, np.asarray(plans[name].sample(t)["q"], float))
     first_q = sampled[names[0]][1][0]

@@ -20,19 +20,19 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from mpl_toolkits.mplot3d import proj3d  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from mpl_toolkits.mplot3d import proj3d
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
-from .scene import RobotScene, sample_plans  # noqa: E402
+from .scene import RobotScene, sample_plans
 
 BACKGROUND = "#ffffff"
 PLAN_COLORS = {"baseline": "#6b6b6b", "optimum": "#1f77b4", "collocation": "#1f77b4"}
@@ -88,6 +88,7 @@ class Picture:
     triangles: int
     panels: list = field(default_factory=list)
     labels: list = field(default_factory=list)  # per panel: the plan's name (and, in strips, the time)
+    label_boxes: list = field(default_factory=list)  # the time labels' boxes: (left, top, right, bottom) pixels
 
     def to_pixels(self, panel: int, points) -> np.ndarray:
         """(N, 2) image pixels (column, row from the top) where the world ``points`` (N, 3) are drawn in ``panel``."""
@@ -256,11 +257,11 @@ def _place_labels(fig, anchors: np.ndarray, texts, color, avoid: list, occupancy
     anchor, none of the ``avoid`` boxes and as little of the drawing as it can; joined to its
     anchor by a thin line."""
     renderer = fig.canvas.get_renderer()
-    placed = list(avoid)
+    placed, drawn = list(avoid), []
     fw, fh = fig.bbox.width, fig.bbox.height
     for (ax_, ay_), text in zip(anchors, texts):
         label = fig.text(0, 0, text, fontsize=fontsize, color=color, ha="center", va="center", zorder=10,
-                         bbox=dict(boxstyle="round,pad=0.25", fc="white", ec=color, lw=0.7, alpha=0.92))
+                         bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": color, "lw": 0.7, "alpha": 0.92})
         ext = label.get_window_extent(renderer)
         w, h = ext.width + 6, ext.height + 6
         best, best_cost = None, np.inf
@@ -279,10 +280,13 @@ def _place_labels(fig, anchors: np.ndarray, texts, color, avoid: list, occupancy
         x, y, box = best
         label.set_position((x / fw, y / fh))
         placed.append(box)
+        drawn.append(box)
         fig.add_artist(matplotlib.lines.Line2D([ax_ / fw, x / fw], [ay_ / fh, y / fh], transform=fig.transFigure,
                                                color=color, lw=0.7, zorder=9))
         fig.add_artist(matplotlib.lines.Line2D([ax_ / fw], [ay_ / fh], transform=fig.transFigure, marker="o",
                                                ms=3, color=color, zorder=9))
+    avoid.extend(drawn)
+    return drawn
 
 
 def _overlap(a, b) -> float:
@@ -375,7 +379,7 @@ def render_snapshots(scene: RobotScene, plans: Mapping[str, object], path, fract
     panel_h = panel_width * aspect
     size = (panel_width * cols, rows * (panel_h + title_h) + caption_h + (0.35 if title else 0.0))
     fig = plt.figure(figsize=size, dpi=dpi, facecolor=BACKGROUND)
-    fw, fh = size
+    fh = size[1]
     panels, labels, total, avoid = [], [], 0, []
     for idx, ((name, k), (tris, colors)) in enumerate(zip(grid, panels_data)):
         r, c = divmod(idx, cols)
@@ -405,6 +409,7 @@ def render_snapshots(scene: RobotScene, plans: Mapping[str, object], path, fract
             anchors = _display(ax, np.array([_hat_point(scene, q) for q in qs]))
             occupancy = _occupancy(_display(ax, np.concatenate([tris.reshape(-1, 3), path3d])), fig)
             _place_labels(fig, anchors, [f"t = {t:.2f} s" for t in times], color, avoid, occupancy)
+    boxes = [(b[0], fh * dpi - b[3], b[2], fh * dpi - b[1]) for b in avoid]  # from the top, as images count
     caption = ("Poses at the times labelled, faint early and solid at the end; the line is the path of the hat's middle. "
                if layout == "overlay" else "")
     caption += f"World axes x, y, z in red, green, blue; {total / len(grid) / 1000:.0f}k triangles a panel."
@@ -416,7 +421,7 @@ def render_snapshots(scene: RobotScene, plans: Mapping[str, object], path, fract
     fig.savefig(path, dpi=dpi, facecolor=BACKGROUND)
     width, height = fig.canvas.get_width_height()
     plt.close(fig)
-    return Picture(path, width, height, time.perf_counter() - t0, total, panels, labels)
+    return Picture(path, width, height, time.perf_counter() - t0, total, panels, labels, boxes)
 
 
 def render_gif(scene: RobotScene, plans: Mapping[str, object], path, frames: int = 24, camera: Camera | None = None,
@@ -475,7 +480,7 @@ def render_gif(scene: RobotScene, plans: Mapping[str, object], path, frames: int
                                        "raw", "RGBA", 0, 1).convert("RGB"))
     width, height = fig.canvas.get_width_height()
     plt.close(fig)
-    step_ms = max(20, int(round(1000 * longest / max(frames - 1, 1))))
+    step_ms = max(20, round(1000 * longest / max(frames - 1, 1)))
     durations = [step_ms] * (frames - 1) + [int(1000 * hold_end_s) + step_ms]
     palette = images[-1].quantize(colors=255, method=Image.Quantize.MEDIANCUT)
     quantized = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
