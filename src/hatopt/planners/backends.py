@@ -19,6 +19,8 @@ from __future__ import annotations
 import contextlib
 import json
 import re
+import signal
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -178,6 +180,8 @@ class _IterationCounter(ca.Callback):
         return ca.Sparsity.dense(sizes[name], 1)
 
     def eval(self, arg):
+        if self.error is not None:  # a Ctrl-C arrived since the last iteration (see _ctrl_c_stops_the_solver)
+            return [1]
         try:
             self._count += 1
             if self.target is not None:
@@ -186,6 +190,26 @@ class _IterationCounter(ca.Callback):
             self.error = error
             return [1]
         return [0]
+
+
+@contextlib.contextmanager
+def _ctrl_c_stops_the_solver(counter: _IterationCounter):
+    """During a solve, Ctrl-C asks the solver to stop at its next iteration instead of raising
+    inside CasADi (which turns it into a failed solve, "NonIpopt_Exception_Thrown", whose results
+    would be written); ``solve_nlp`` raises KeyboardInterrupt once the solver has returned.
+    Only in the main thread, where Python delivers signals."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def request_stop(signum, frame):
+        counter.error = KeyboardInterrupt()
+
+    previous = signal.signal(signal.SIGINT, request_stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 # solvers built in this process, by the key of their NLP and options (see solve_nlp)
@@ -265,7 +289,7 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     t_solve = time.perf_counter()
     counter.start(on_iteration)
     try:
-        with _option_errors(backend.name):  # Fatrop reads its options only when it starts
+        with _option_errors(backend.name), _ctrl_c_stops_the_solver(counter):  # Fatrop reads options at start
             sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
         error = counter.error
     finally:
