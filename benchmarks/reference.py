@@ -147,11 +147,15 @@ class ReferenceResult:
 
 
 def solve_reference(model, q0, goal: dict, intervals: int, warm_start, duration: float | None = None,
-                    duration_bounds=None, weights=None, clearance=None, ipopt_options=None) -> ReferenceResult:
+                    duration_bounds=None, weights=None, clearance=None, ipopt_options=None,
+                    objective_scale: float | None = None) -> ReferenceResult:
     """Solve the problem. goal: {frame, position (2 or 3), rotation (3x3), oriented}; duration
     fixed, or None for a free one within duration_bounds; weights: {effort, time}, by default
     effort only (fixed T) or time only (free T); warm_start: anything with .duration and
-    .sample(times) -> {q, v, a} (hatopt's baseline); clearance: (CasADi g(q), lower) or None."""
+    .sample(times) -> {q, v, a} (hatopt's baseline); clearance: (CasADi g(q), lower) or None.
+    The objective is divided by objective_scale, by default its value at the warm start (a
+    constant, so the optimum is the same; on the Talos arm, unscaled, Ipopt takes 862
+    iterations instead of 71)."""
     t0 = time.perf_counter()
     n, N, nodes = model.nv, intervals, 2 * intervals + 1
     free = duration is None
@@ -197,7 +201,9 @@ def solve_reference(model, q0, goal: dict, intervals: int, warm_start, duration:
         x, x0 = ca.vertcat(x, T), np.append(x0, warm_start.duration)
         lbx, ubx = np.append(lbx, duration_bounds[0]), np.append(ubx, duration_bounds[1])
     f = weights.get("effort", 0.0) * effort + weights.get("time", 0.0) * T
-    solver = ca.nlpsol("reference", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g)},
+    if objective_scale is None:
+        objective_scale = max(float(ca.Function("f", [x], [f])(x0)), 1e-12)
+    solver = ca.nlpsol("reference", "ipopt", {"x": x, "f": f / objective_scale, "g": ca.vertcat(*g)},
                        {"print_time": False, "record_time": True, "ipopt": {**IPOPT_OPTIONS, **(ipopt_options or {})}})
     build = time.perf_counter() - t0
 
@@ -215,7 +221,7 @@ def solve_reference(model, q0, goal: dict, intervals: int, warm_start, duration:
              "jac_g_nnz": solver.get_function("nlp_jac_g").sparsity_out(1).nnz(),
              "hess_l_nnz_triangle": ca.triu(solver.get_function("nlp_hess_l").sparsity_out(0)).nnz()}
     return ReferenceResult(
-        success=bool(stats["success"]), status=str(stats["return_status"]), objective=float(sol["f"]),
+        success=bool(stats["success"]), status=str(stats["return_status"]), objective=float(sol["f"]) * objective_scale,
         effort=effort_v, duration=Tv, times=np.linspace(0.0, Tv, nodes), q=Wv[:n], v=Wv[n:2 * n], a=Wv[2 * n:],
         tau=tau_v, iterations=int(stats["iter_count"]), build_time_s=build, solve_time_s=solve,
         timing={k: float(stats.get(f"t_wall_{k}", np.nan)) for k in TIMING_KEYS}, sizes=sizes, stats=stats)

@@ -1,0 +1,118 @@
+"""The benchmark's reference transcription (benchmarks/reference.py): its own dynamics and
+kinematics against Pinocchio, and hatopt's main path (pipeline.plan, Ipopt) reaching its optimum.
+
+hatopt runs with jerk 0 so that both minimise the same effort. Which problems: with jerk 0 a
+minimum-effort plan on the shipped arms rests against a velocity or joint limit over an arc,
+and then the reference, which bounds q and v at the nodes only, overshoots the limit between
+nodes and fails verify's dense limit check by design (hatopt bounds the Bernstein hull and
+passes). So (1) a 2R arm whose optimum touches no limit: both plans pass verify and the
+optima coincide; (2) the harder 3R variant of the benchmark (10 rad/s, weak motors) at 200
+intervals, where limits are active: hatopt passes verify, the reference passes everything but
+the between-node limit check, and the optima agree within 0.2 %.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hatopt.diagnose import precheck
+from hatopt.pipeline import plan
+from hatopt.problem import Objective, Problem, load_problem
+from hatopt.robots import Payload, loaded_arm
+from hatopt.verify import verify
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import reference  # noqa: E402
+
+TALOS_JOINTS = [f"arm_left_{i}_joint" for i in range(1, 8)]
+
+
+def hat_model():
+    return load_problem(ROOT / "problems/hat_3r.yaml").build_model()
+
+
+def talos_model():
+    return loaded_arm("talos", TALOS_JOINTS, "gripper_left_base_link", Payload(0.3, (0.12, -0.05, 0.0),
+                                                                            np.diag([1e-3, 3e-3, 3e-3])))
+
+
+@pytest.mark.parametrize("build, frames", [(hat_model, ["gripper", "hat", "link2"]), (talos_model, ["gripper"])],
+                         ids=["3r_hat", "talos_arm"])
+def test_rnea_and_kinematics_match_pinocchio(build, frames):
+    model = build()
+    data = model.createData()
+    n = model.nv
+    q, v, a = (ca.SX.sym(name, n) for name in "qva")
+    rnea = ca.Function("rnea", [q, v, a], [reference.rnea(model, q, v, a)])
+    poses = {f: ca.Function(f, [q], list(reference.frame_pose(model, f, q))) for f in frames}
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        qq = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+        vv, aa = rng.uniform(-5, 5, n), rng.uniform(-20, 20, n)
+        assert np.allclose(np.array(rnea(qq, vv, aa)).ravel(), pin.rnea(model, data, qq, vv, aa), rtol=0, atol=1e-10)
+        pin.framesForwardKinematics(model, data, qq)
+        for frame, pose in poses.items():
+            R, p = pose(qq)
+            placement = data.oMf[model.getFrameId(frame)]
+            assert np.allclose(np.array(R), placement.rotation, rtol=0, atol=1e-10)
+            assert np.allclose(np.array(p).ravel(), placement.translation, rtol=0, atol=1e-10)
+
+
+def test_other_joint_types_are_refused():
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "slider")
+    with pytest.raises(ValueError, match="revolute"):
+        reference.joint_axes(model)
+
+
+def both(problem):
+    """The reference's and hatopt's plans of ``problem``, with their optima and verdicts."""
+    model = problem.build_model()
+    ref = reference.solve_reference(**reference.inputs_from_problem(problem, model))
+    plans = plan(problem, model, precheck(problem, model), judge_baseline=False)
+    hat_effort = plans.result.objective * plans.result.scales["effort"]  # jerk 0: effort / its baseline value
+    assert ref.success and plans.result.success
+    return ref, verify(problem, model, ref.trajectory()), hat_effort, plans.verdict
+
+
+def test_same_optimum_when_no_limit_is_active():
+    """A 2R arm swinging in a horizontal plane (gravity along -z) within wide limits: no
+    between-node constraint is active, so the two NLPs have the same optimum."""
+    problem = Problem.model_validate({
+        "name": "arm_2r_horizontal",
+        "robot": {"link_lengths_m": [0.4, 0.3], "link_masses_kg": [1.0, 0.75], "gravity_m_s2": [0, 0, -9.81],
+                  "joint_limits": {"lower_deg": -300, "upper_deg": 300, "velocity_rad_s": 10.0, "torque_Nm": 10.0}},
+        "hat": None, "start": {"q_deg": [-90.0, 0.0]}, "goal": {"position_m": [0.3, 0.4], "orientation_deg": 0.0},
+        "duration_s": 2.0, "transcription": {"intervals": 60}, "objective": {"effort": 1.0, "jerk": 0.0}})
+    ref, ref_verdict, hat_effort, hat_verdict = both(problem)
+    assert ref_verdict.feasible, ref_verdict.violations
+    assert hat_verdict.feasible, hat_verdict.violations
+    assert abs(hat_effort - ref.effort) <= 2e-3 * ref.effort
+    assert abs(hat_effort - ref.effort) <= 1e-6 * ref.effort  # measured: 1e-13
+
+
+def test_same_optimum_on_the_harder_hat_problem():
+    """hat_3r with 10 rad/s joints and 6 / 4 / 1.5 N·m motors (the quintic needs 8.3 N·m at the
+    shoulder), 200 intervals: joint and velocity limits are active along arcs."""
+    problem = load_problem(ROOT / "problems/hat_3r.yaml")
+    limits = problem.robot.joint_limits.model_copy(update={"velocity_rad_s": 10.0, "torque_Nm": [6.0, 4.0, 1.5]})
+    problem = problem.model_copy(update={
+        "robot": problem.robot.model_copy(update={"joint_limits": limits}),
+        "objective": Objective(effort=1.0, jerk=0.0),
+        "transcription": problem.transcription.model_copy(update={"intervals": 200})})
+    ref, ref_verdict, hat_effort, hat_verdict = both(problem)
+    assert hat_verdict.feasible, hat_verdict.violations
+    # the reference: dynamics, boundary conditions and pose pass; only the limits between nodes may not
+    assert all(v.startswith(("position joint", "velocity joint", "torque joint")) for v in ref_verdict.violations), \
+        ref_verdict.violations
+    assert np.all(np.array(ref_verdict.peak_velocity) <= 1.001 * np.array(ref_verdict.velocity_limit))
+    assert np.all(np.array(ref_verdict.peak_torque) <= 1.001 * np.array(ref_verdict.torque_limit))
+    # hatopt's feasible set is the smaller (hull bounds between nodes): its effort is the higher one
+    assert ref.effort <= hat_effort <= 1.002 * ref.effort
