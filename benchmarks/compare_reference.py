@@ -2,6 +2,7 @@
 
     PYTHONPATH=src python benchmarks/compare_reference.py [--repeats 3] [--cases hard50,hard200,...]
         [--out results/reference-transcription.json]
+    PYTHONPATH=src python benchmarks/compare_reference.py --table   # the tables of that JSON
 
 Each repeat solves the case with the reference, then with hatopt (jerk 0, so both minimise
 the same effort, or T alone for free time); medians over the repeats. A separate, untimed
@@ -56,10 +57,17 @@ def optimum(problem, duration, effort):
     return duration if problem.duration_free else effort
 
 
+def timings(stats) -> dict:
+    """Ipopt's wall and CPU (process) times per function and in total; the CPU times suffer less
+    from other processes on a shared machine."""
+    return {f"{clock}_{k}": float(stats.get(f"t_{clock}_{k}", np.nan)) for clock in ("wall", "proc")
+            for k in (*KEYS, "total")}
+
+
 def run_reference(problem, model, ipopt_options=None):
     r = reference.solve_reference(**reference.inputs_from_problem(problem, model), ipopt_options=ipopt_options)
     return r, {"time": r.solve_time_s, "build": r.build_time_s, "iterations": r.iterations, "success": r.success,
-               "optimum": optimum(problem, r.duration, r.effort), "timing": r.timing,
+               "optimum": optimum(problem, r.duration, r.effort), "timing": timings(r.stats),
                "calls": {k: int(r.stats.get(f"n_call_{k}", 0)) for k in KEYS}}
 
 
@@ -67,9 +75,8 @@ def run_hatopt(problem, model):
     plans = plan(problem, model, precheck(problem, model), judge_baseline=False)
     res = plans.result
     effort = res.objective * res.scales.get("effort", np.nan) if not problem.duration_free else np.nan
-    timing = {k: float(res.stats.get(f"t_wall_{k}", np.nan)) for k in (*KEYS, "total")}
     return plans, {"time": res.solve_time_s, "build": res.build_time_s, "iterations": res.iterations,
-                   "success": res.success, "optimum": optimum(problem, res.duration_s, effort), "timing": timing,
+                   "success": res.success, "optimum": optimum(problem, res.duration_s, effort), "timing": timings(res.stats),
                    "calls": {k: int(res.stats.get(f"n_call_{k}", 0)) for k in KEYS}}
 
 
@@ -113,12 +120,42 @@ def summarise(runs):
     return s
 
 
+def render(results: dict) -> str:
+    """Markdown tables from the JSON: per case the medians, then where the time per iteration goes."""
+    lines = ["| case | N | ref it | ref solve s | ref ms/it | hatopt it | hatopt solve s | hatopt ms/it | ms/it ratio "
+             "| solve ratio | ref optimum | hatopt optimum | rel diff | verify ref / hatopt |", "|" + "---|" * 14]
+    split = ["| case | who | variables | eq / ineq rows | jac nnz (eq + ineq) | hess nnz | ms/it CPU: hess_l | jac_g "
+             "| f, g, grad_f | Ipopt + MUMPS | total |", "|" + "---|" * 11]
+    for name, c in results.items():
+        N = int("".join(ch for ch in name if ch.isdigit()))
+        r, h = c["reference"], c["hatopt"]
+        ms = {who: 1e3 * c[who]["timing"]["proc_total"] / c[who]["iterations"] for who in ("reference", "hatopt")}
+        lines.append(f"| {name.rstrip('0123456789')} | {N} | {r['iterations']:.0f} | {r['time']:.2f} | {ms['reference']:.1f} "
+                     f"| {h['iterations']:.0f} | {h['time']:.2f} | {ms['hatopt']:.1f} | {ms['hatopt'] / ms['reference']:.2f} "
+                     f"| {h['time'] / r['time']:.2f} | {r['optimum']:.5g} | {h['optimum']:.5g} "
+                     f"| {100 * c['optimum_rel_diff']:+.3f} % | {'pass' if c['verify']['reference'] else 'fail'} / "
+                     f"{'pass' if c['verify']['hatopt'] else 'fail'} |")
+        for who in ("reference", "hatopt"):
+            t, it, z = c[who]["timing"], c[who]["iterations"], c["sizes"][who]
+            per = {k: 1e3 * t[f"proc_{k}"] / it for k in (*KEYS, "total")}
+            rest = per["total"] - sum(per[k] for k in KEYS)
+            split.append(f"| {name} | {who} | {z['variables']} | {z['equality constraints']} / {z['inequality constraints']} "
+                         f"| {z['jac_eq_nnz']} + {z['jac_ineq_nnz']} | {z['hess_nnz']} | {per['nlp_hess_l']:.2f} "
+                         f"| {per['nlp_jac_g']:.2f} | {per['nlp_f'] + per['nlp_g'] + per['nlp_grad_f']:.2f} | {rest:.2f} "
+                         f"| {per['total']:.2f} |")
+    return "\n".join(lines + [""] + split)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--out", default=str(ROOT / "results/reference-transcription.json"))
+    parser.add_argument("--table", action="store_true", help="only print the tables of the JSON at --out")
     args = parser.parse_args(argv)
+    if args.table:
+        print(render(json.loads(Path(args.out).read_text())))
+        return 0
     results = {}
     for name in args.cases.split(","):
         problem = CASES[name]()
