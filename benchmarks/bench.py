@@ -91,6 +91,11 @@ PLAIN_PATH = "ipopt"  # SX functions, interpreted, Ipopt with hatopt's default o
 PATHS = tuple(BACKENDS)  # every registered solver backend
 COMPILED_PATHS = tuple(f"{name}+compiled" for name in BACKENDS)
 COMPILED_INTERVALS = 50
+# the plainest correct transcription of the same problem (benchmarks/reference.py), timed in the
+# same process on the cases below; every row reports its ratio to it and both optima
+REFERENCE_PATH = "reference"
+HARD_INTERVALS = {"full": (50, 200, 400), "short": (50,)}
+HARD_LIMITS = {"velocity_rad_s": 10.0, "torque_Nm": [6.0, 4.0, 1.5]}  # the quintic needs 8.3 N·m at the shoulder
 
 
 # --------------------------------------------------------------------------------------------
@@ -225,9 +230,49 @@ def solve_once(problem, fresh: bool = True) -> dict:
         "objective": float(result.objective),
         "compiled_now": bool(result.compiled and result.compiled.get("compiled_now")),
         "compile_note": (result.compiled or {}).get("note"),
+        "optimum": plan_optimum(problem, result.trajectory),
         "split": split,
         "_result": result,
         "_model": model,
+    }
+
+
+def plan_optimum(problem, trajectory) -> float:
+    """The optimum as the file states it, measured the same way on every path's plan: T for a
+    free duration, else the effort ∫Στ² dt on a dense resample (20 samples per interval)."""
+    if problem.duration_s == "free":
+        return float(trajectory.duration)
+    times = trajectory.dense_times(20)
+    power = np.sum(trajectory.sample(times)["tau"] ** 2, axis=1)
+    return float(np.sum(np.diff(times) * (power[1:] + power[:-1]) / 2))
+
+
+def solve_reference_once(problem) -> dict:
+    """One solve of ``problem`` by the reference transcription, with the same timings as :func:`solve_once`."""
+    from benchmarks.reference import inputs_from_problem, solve_reference
+
+    gc.collect()
+    t0 = time.perf_counter()
+    inputs = inputs_from_problem(problem)
+    prep = time.perf_counter() - t0
+    weights = {"effort": 0.0, "time": 1.0} if problem.duration_s == "free" else {"effort": 1.0, "time": 0.0}
+    result = solve_reference(**inputs, weights=weights)
+    iterations = int(result.iterations)
+    return {
+        "model_and_baseline_s": prep,
+        "build_time_s": float(result.build_time_s),
+        "solve_time_s": float(result.solve_time_s),
+        "iterations": iterations,
+        "time_per_iteration_s": float(result.solve_time_s) / iterations if iterations > 0 else float("nan"),
+        "success": bool(result.success),
+        "status": result.status,
+        "objective": float(result.objective),
+        "optimum": plan_optimum(problem, result.trajectory()),
+        "compiled_now": False,
+        "compile_note": None,
+        "split": _split(result.stats),
+        "_result": result,
+        "_model": inputs["model"],
     }
 
 
@@ -237,7 +282,8 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
     With compiled code the first run compiles (or finds the library in the cache); it is
     reported as ``first_run`` and left out of the medians, which are then warm-cache figures.
     """
-    problem = with_path(problem, path)
+    solve = solve_reference_once if path == REFERENCE_PATH else solve_once
+    problem = problem if path == REFERENCE_PATH else with_path(problem, path)
     runs, first = [], None
     N = problem.transcription.intervals
     if problem.solver.compile:
@@ -245,9 +291,9 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
         first = solve_once(problem)
     for k in range(repeats):
         progress(f"{name} N={N} {path}: solve {k + 1}/{repeats}")
-        runs.append(solve_once(problem))
+        runs.append(solve(problem))
     progress(f"{name} N={N} {path}: once more with the solver kept (a sweep)")
-    kept = solve_once(problem, fresh=False)
+    kept = solve(problem) if path == REFERENCE_PATH else solve_once(problem, fresh=False)
     split = [r["split"] for r in runs]
     keys = sorted({k for s in split for k in s["parts"]})
     case = {
@@ -274,6 +320,7 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
         "function_eval_calls": {k: int(np.median([s["calls"].get(k, 0) for s in split])) for k in keys},
         "function_eval_keys_missing": [f"t_wall_{k}" for k in FUNCTION_EVAL_KEYS if k not in keys],
         "objective": summary(r["objective"] for r in runs),
+        "optimum": summary(r["optimum"] for r in runs),
         "build_time_kept_solver_s": kept["build_time_s"],
     }
     if first is not None:
@@ -460,6 +507,34 @@ def plain_path_ratios(cases: list[dict]) -> list[dict]:
     return rows
 
 
+def reference_ratios(cases: list[dict]) -> list[dict]:
+    """Every solve case against the reference transcription on the same problem and mesh, this run:
+    time ratios and the relative difference of the optima (the file's objective, measured alike)."""
+    ref = {(c["problem"], c["intervals"]): c for c in cases
+           if c["kind"] == "collocation" and not c.get("skipped") and c["path"] == REFERENCE_PATH}
+    rows = []
+    for case in cases:
+        reference = ref.get((case.get("problem"), case.get("intervals")))
+        if case["kind"] != "collocation" or case.get("skipped") or reference is None or case is reference:
+            continue
+        ratio = lambda key: case[key]["median"] / reference[key]["median"]  # noqa: E731
+        rows.append({"case": case["id"], "reference": reference["id"], "solve_time": ratio("solve_time_s"),
+                     "iterations": ratio("iterations"), "time_per_iteration": ratio("time_per_iteration_s"),
+                     "optimum": case["optimum"]["median"], "reference_optimum": reference["optimum"]["median"],
+                     "optimum_rel_diff": case["optimum"]["median"] / reference["optimum"]["median"] - 1,
+                     "both_converged": bool(case["success"] and reference["success"])})
+    return rows
+
+
+def hard_variant(hat):
+    """hat_3r with fast joints (10 rad/s) and weak motors (6, 4, 1.5 N·m), jerk 0: both the main
+    paths and the reference minimise the effort alone."""
+    limits = hat.robot.joint_limits.model_copy(update=HARD_LIMITS)
+    return hat.model_copy(update={
+        "name": "hat_3r_hard", "robot": hat.robot.model_copy(update={"joint_limits": limits}),
+        "objective": hat.objective.model_copy(update={"jerk": 0.0})})
+
+
 def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     """Run the benchmark, write ``out`` (JSON, atomically) and return what it holds."""
     from hatopt.problem import Discretisation as Transcription, load_problem
@@ -508,12 +583,26 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     min_time = load_problem(hat_file.with_name("hat_3r_min_time.yaml"))
     extra_cases = [] if short else [solve_case("hat_3r_min_time", min_time, repeats, progress, path)[0]
                                     for path in PATHS]
+    # the harder variant and the other problems on every path, the reference included
+    hard = hard_variant(hat)
+    hard_cases = [solve_case(hard.name, hard.model_copy(update={"transcription": Transcription(intervals=n)}),
+                             repeats, progress, path)[0]
+                  for n in HARD_INTERVALS["short" if short else "full"] for path in (*PATHS, REFERENCE_PATH)]
+    reference_cases = [solve_case(hat.name, hat.model_copy(update={"transcription": Transcription(intervals=50)}),
+                                  repeats, progress, REFERENCE_PATH)[0]]
+    if not short:
+        reference_cases.append(solve_case("hat_3r_min_time", min_time, repeats, progress, REFERENCE_PATH)[0])
+        head = load_problem(hat_file.with_name("hat_3r_head.yaml"))
+        reference_cases += [solve_case(head.name, head, repeats, progress, path)[0] for path in (*PATHS, REFERENCE_PATH)]
+        talos = load_problem(hat_file.parents[1] / ARM_7DOF_FILE).model_copy(
+            update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
+        reference_cases.append(solve_case(talos.name, talos, repeats, progress, REFERENCE_PATH)[0])
     verify_case = _verify_case(*plan_n50, repeats, progress) if plan_n50 else None
     cli_cases = [_cli_case(hat_file, cli_runs, plots, progress) for plots in (True, False)]
 
     exponents = _exponents(hat_cases)
-    cases = (hat_cases + compiled_cases + [arm] + arm_7dof + extra_cases + ([verify_case] if verify_case else [])
-             + cli_cases)
+    cases = (hat_cases + compiled_cases + [arm] + arm_7dof + extra_cases + hard_cases + reference_cases
+             + ([verify_case] if verify_case else []) + cli_cases)
     results = {
         "schema": 2,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -528,6 +617,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
         "fitted_exponents": exponents,
         "targets": _target_ratios(hat_cases, arm, arm_7dof, exponents),
         "plain_path_ratios": plain_path_ratios(cases),
+        "reference_ratios": reference_ratios(cases),
         "notes": [arm["note"]] if arm.get("skipped") else [],
         "total_time_s": None,
     }
@@ -681,6 +771,16 @@ def render(results: dict, console=None) -> None:
         ratios.add_row(r["case"], f"{r['solve_time']:.2f}", f"{r['iterations']:.2f}", f"{r['time_per_iteration']:.2f}",
                        f"{r['function_eval']:.2f}", f"{r['build_time']:.2f}", f"{r['objective_rel_diff']:.1e}")
     console.print(ratios)
+
+    against = Table(title="Against the reference transcription (benchmarks/reference.py: textbook Hermite–Simpson, "
+                          "limits at the nodes only, default Ipopt) on the same problem and mesh, this run: ratio "
+                          "of medians (< 1 is faster) and the optima (effort N²m²s, or T* s)", box=box.SIMPLE_HEAD)
+    for column in ("case", "solve", "iterations", "time/iter", "optimum", "reference", "rel. diff"):
+        against.add_column(column, justify="left" if column == "case" else "right", no_wrap=True)
+    for r in results.get("reference_ratios", []):
+        against.add_row(r["case"], f"{r['solve_time']:.2f}", f"{r['iterations']:.2f}", f"{r['time_per_iteration']:.2f}",
+                        f"{r['optimum']:.5g}", f"{r['reference_optimum']:.5g}", f"{r['optimum_rel_diff']:+.2%}")
+    console.print(against)
 
     def fmt(p):
         return "—" if p is None else f"{p:.2f}"

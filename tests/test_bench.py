@@ -14,10 +14,16 @@ def _positive(summary: dict) -> bool:
     return summary["n"] > 0 and all(v is not None and v > 0 for v in summary["values"])
 
 
-def test_short_benchmark_writes_every_case_with_positive_figures(tmp_path):
-    out = tmp_path / "bench.json"
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """One short benchmark run for the tests of this file: (what run returned, what it wrote)."""
+    out = tmp_path_factory.mktemp("bench") / "bench.json"
     returned = bench.run(short=True, repeats=1, out=out, quiet=True)
-    results = json.loads(out.read_text())
+    return returned, json.loads(out.read_text())
+
+
+def test_short_benchmark_writes_every_case_with_positive_figures(short_run):
+    returned, results = short_run
     assert results["mode"] == "short" and results["repeats"] == 1
     assert results["cases"] == json.loads(json.dumps(returned["cases"]))
     for key in ("platform", "python", "casadi", "cpu_count"):
@@ -81,3 +87,17 @@ def test_bad_repeats_is_a_usage_error(tmp_path, capsys):
     assert bench.main(["--repeats", "0", "--out", str(tmp_path / "bench.json")]) == 2
     assert "--repeats must be at least 1" in capsys.readouterr().err
     assert not (tmp_path / "bench.json").exists()
+
+
+def test_every_path_is_compared_with_the_reference_transcription(short_run):
+    """The harder variant runs on every path and on the reference in the same process; each row
+    carries the time ratios and both optima, measured alike on the plans (effort ∫Στ² dt)."""
+    _, results = short_run
+    rows = {r["case"]: r for r in results["reference_ratios"]}
+    for path in bench.PATHS:
+        row = rows[f"hat_3r_hard/N=50/{path}"]
+        assert row["reference"] == "hat_3r_hard/N=50/reference" and row["both_converged"]
+        assert row["solve_time"] > 0 and row["time_per_iteration"] > 0
+        # both minimise the same effort; hatopt also bounds the limits between the nodes, so its
+        # optimum is not lower, and at 50 intervals the two meshes' optima are within 2 %
+        assert -1e-4 < row["optimum_rel_diff"] < 0.02, row
