@@ -1,0 +1,230 @@
+"""Which parts of its own body a cut-out arm can hit: the reduced collision geometry and its pairs.
+
+An arm cut out of an example-robot-data humanoid (:func:`hatopt.robots.loaded_arm`) moves a
+few joints; every other joint is locked at the robot's reference pose ``q0``. Reducing the
+full robot's collision :class:`pinocchio.GeometryModel` with the same
+``pin.buildReducedModel(model, [geom], locked, q0)`` keeps all of its geometry: pieces on
+the arm ride on the reduced model's joints (*moving*), the rest of the body becomes geometry
+fixed in the world (*fixed*, parent joint 0).
+
+The pairs that matter (:func:`body_collision`) are every moving piece against every fixed
+piece and against the moving pieces of other rigid bodies, less
+
+* **adjacent** pairs: the two pieces sit on the same rigid body of the *full* robot (the
+  links joined by fixed URDF joints, e.g. Talos's wrist sensor and gripper on
+  ``arm_left_7_joint``, G1's head on its torso) or on two rigid bodies joined by one joint
+  (parent/child: ``arm_left_4_link`` / ``arm_left_5_link``; the shoulder against the torso
+  it is mounted on). They touch at the joint by construction;
+* **out of reach** pairs: a fixed piece farther from the arm's first joint than any point of
+  the moving piece can ever be (the sum of the joint offsets along the chain plus the
+  piece's bounding sphere, for every configuration), plus ``reach_slack_m``;
+* pairs **in contact at the reference pose** (coal mesh distance <= ``contact_tolerance_m``
+  at ``q0``): the arm starts there, so no motion could be required to keep them apart. They
+  are reported, since a real overlap at rest is a modelling fact worth knowing.
+
+The kept pairs are also stored as the reduced geometry model's ``collisionPairs`` (in the
+order of :attr:`BodyCollision.pairs`), so ``pin.computeDistances`` evaluates exactly them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..robots import _example_robot
+
+_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+
+
+@dataclass(frozen=True)
+class Pair:
+    """Two collision pieces: geometry indices (the moving one first), names and links."""
+
+    first: int
+    second: int
+    names: tuple[str, str]  # geometry object names, e.g. ("arm_left_7_link_0", "torso_2_link_0")
+    links: tuple[str, str]  # the links (frames) they are attached to
+    kind: str  # "moving/fixed" or "moving/moving"
+    rest_distance: float  # coal mesh distance at the reference pose, m (0 when the meshes intersect)
+
+    @property
+    def label(self) -> str:
+        return f"{self.links[0]} vs {self.links[1]}"
+
+
+@dataclass
+class BodyCollision:
+    """The reduced collision geometry of a cut-out arm and the pairs that matter."""
+
+    robot: str
+    joints: tuple[str, ...]
+    model: pin.Model  # the reduced model the geometry refers to
+    geometry: pin.GeometryModel  # the full robot's collision geometry, reduced; collisionPairs = pairs
+    q_ref: np.ndarray  # the arm's joints at the robot's reference pose
+    moving: np.ndarray  # per geometry: attached to a moving joint
+    rigid_body: tuple[str, ...]  # per geometry: the full robot's joint carrying it (its rigid body)
+    pairs: list[Pair]
+    in_contact: list[Pair] = field(default_factory=list)  # excluded: touching at the reference pose
+    adjacent: list[tuple[str, str]] = field(default_factory=list)  # excluded: adjacent (geometry names)
+    out_of_reach: list[tuple[str, str]] = field(default_factory=list)  # excluded: can never meet
+
+    def link(self, index: int) -> str:
+        """The link (frame) a geometry is attached to."""
+        return self.model.frames[self.geometry.geometryObjects[index].parentFrame].name
+
+    def summary(self) -> list[str]:
+        """Counts and the excluded-at-rest pairs, as report lines."""
+        n = self.geometry.ngeoms
+        moving = int(self.moving.sum())
+        kinds = [p.kind for p in self.pairs]
+        lines = [f"{self.robot} arm ({len(self.joints)} joints): {n} collision pieces, {moving} moving, "
+                 f"{n - moving} fixed",
+                 f"pairs kept: {len(self.pairs)} ({kinds.count('moving/fixed')} moving/fixed, "
+                 f"{kinds.count('moving/moving')} moving/moving); excluded: {len(self.adjacent)} adjacent, "
+                 f"{len(self.out_of_reach)} out of reach, {len(self.in_contact)} in contact at rest"]
+        lines += [f"in contact at rest: {p.label} ({p.rest_distance * 1e3:.1f} mm)" for p in self.in_contact]
+        return lines
+
+
+def reduced_collision_model(robot: str, joints, model: pin.Model | None = None):
+    """``(reduced model, reduced collision GeometryModel, q_ref)`` for the arm moving ``joints``.
+
+    The same reduction as :func:`hatopt.robots.loaded_arm` (every other joint locked at the
+    robot's ``q0``). With ``model`` given (e.g. ``loaded_arm``'s, which adds frames and the
+    hat), it is checked to have the same joints and the geometry's frames, and returned.
+    """
+    full_robot = _example_robot(robot)
+    full = full_robot.model
+    joints = tuple(joints)
+    unknown = [j for j in joints if not full.existJointName(j)]
+    if unknown:
+        raise ValueError(f"{robot} has no joint {unknown[0]!r}")
+    locked = [j for j in range(1, full.njoints) if full.names[j] not in joints]
+    reduced, geometries = pin.buildReducedModel(full, [full_robot.collision_model], locked, full_robot.q0)
+    geom = geometries[0]
+    q_ref = np.concatenate([full_robot.q0[full.idx_qs[full.getJointId(reduced.names[j])]:][:reduced.nqs[j]]
+                            for j in range(1, reduced.njoints)])
+    if model is None:
+        return reduced, geom, q_ref
+    names = [model.names[j] for j in range(model.njoints)]
+    if names != [reduced.names[j] for j in range(reduced.njoints)]:
+        raise ValueError(f"the model's joints {names[1:]} are not the arm cut out of {robot} with {list(joints)}")
+    for g in geom.geometryObjects:
+        if (g.parentFrame >= model.nframes or model.frames[g.parentFrame].name != reduced.frames[g.parentFrame].name
+                or g.parentJoint != reduced.frames[g.parentFrame].parentJoint):
+            raise ValueError(f"the model's frames differ from the reduced {robot} model's at {g.name!r}")
+    return model, geom, q_ref
+
+
+def _chain_reach(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint: its root moving joint (parent = universe) and a bound of the distance from the
+    root's origin to the joint's origin at every configuration (inf past a non-revolute joint)."""
+    root = np.zeros(model.njoints, int)
+    reach = np.zeros(model.njoints)
+    for j in range(1, model.njoints):
+        parent = model.parents[j]
+        revolute = model.joints[j].shortname() in _REVOLUTE
+        if parent == 0:
+            root[j], reach[j] = j, 0.0 if revolute else np.inf
+        else:
+            root[j] = root[parent]
+            offset = np.linalg.norm(model.jointPlacements[j].translation)
+            reach[j] = reach[parent] + offset if revolute else np.inf
+    return root, reach
+
+
+def bounding_sphere(g: pin.GeometryObject) -> tuple[np.ndarray, float]:
+    """Centre (in the parent joint's frame) and radius of a sphere containing the piece."""
+    shape = g.geometry
+    shape.computeLocalAABB()
+    return g.placement.act(np.asarray(shape.aabb_center, float)), float(shape.aabb_radius)
+
+
+def _point_distance(point: np.ndarray, g: pin.GeometryObject, placement: pin.SE3) -> float:
+    """coal distance from a point to a piece placed at ``placement`` (<= 0 inside a primitive)."""
+    tiny = 1e-6
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    d = coal.distance(coal.Sphere(tiny), coal.Transform3s(np.eye(3), point), g.geometry,
+                      coal.Transform3s(placement.rotation, placement.translation), request, result)
+    return d + tiny
+
+
+def body_collision(robot: str, joints, model: pin.Model | None = None, contact_tolerance_m: float = 0.0,
+                   reach_slack_m: float = 0.05) -> BodyCollision:
+    """The reduced collision geometry of the arm moving ``joints`` of ``robot`` and its pairs.
+
+    See the module docstring for which pairs are kept. ``model``: the reduced arm model to
+    attach the geometry to (default: built here; ``loaded_arm``'s is accepted). Pairs are
+    ordered moving piece by moving piece, in geometry order.
+    """
+    full_robot = _example_robot(robot)
+    full = full_robot.model
+    model, geom, q_ref = reduced_collision_model(robot, joints, model)
+    objects = geom.geometryObjects
+    full_joint = {g.name: g.parentJoint for g in full_robot.collision_model.geometryObjects}
+    body = [full_joint[g.name] for g in objects]
+    moving = np.array([g.parentJoint > 0 for g in objects])
+
+    def adjacent(a: int, b: int) -> bool:
+        ja, jb = body[a], body[b]
+        return ja == jb or full.parents[ja] == jb or full.parents[jb] == ja
+
+    data = model.createData()
+    pin.forwardKinematics(model, data, q_ref)
+    pin.updateGeometryPlacements(model, data, geom, geom.createData())
+    root, reach = _chain_reach(model)
+    spheres = [bounding_sphere(g) for g in objects]
+
+    def out_of_reach(a: int, b: int) -> bool:
+        j = objects[a].parentJoint
+        if not np.isfinite(reach[j]):
+            return False
+        centre, radius = spheres[a]
+        bound = reach[j] + np.linalg.norm(centre) + radius
+        origin = data.oMi[int(root[j])].translation
+        g = objects[b]
+        return _point_distance(origin, g, g.placement) > bound + reach_slack_m
+
+    candidates, adjacent_pairs, unreachable = [], [], []
+    for a in map(int, np.flatnonzero(moving)):
+        for b in range(len(objects)):
+            if b == a or (moving[b] and b < a) or objects[b].parentJoint == objects[a].parentJoint:
+                continue  # each moving/moving pair once; no pair within one rigid body of the arm
+            names = (objects[a].name, objects[b].name)
+            if adjacent(a, b):
+                adjacent_pairs.append(names)
+            elif not moving[b] and out_of_reach(a, b):
+                unreachable.append(names)
+            else:
+                candidates.append((int(a), int(b)))
+
+    rest = _mesh_distances(model, geom, candidates, q_ref)
+    kept, touching = [], []
+    for (a, b), d in zip(candidates, rest):
+        pair = Pair(a, b, (objects[a].name, objects[b].name),
+                    (model.frames[objects[a].parentFrame].name, model.frames[objects[b].parentFrame].name),
+                    "moving/moving" if moving[b] else "moving/fixed", float(d))
+        (touching if d <= contact_tolerance_m else kept).append(pair)
+    _set_pairs(geom, kept)
+    return BodyCollision(robot, tuple(joints), model, geom, q_ref, moving,
+                         tuple(full.names[j] for j in body), kept, touching, adjacent_pairs, unreachable)
+
+
+def _set_pairs(geom: pin.GeometryModel, pairs) -> None:
+    geom.removeAllCollisionPairs()
+    for p in pairs:
+        a, b = (p.first, p.second) if isinstance(p, Pair) else p
+        geom.addCollisionPair(pin.CollisionPair(int(a), int(b)))
+
+
+def _mesh_distances(model: pin.Model, geom: pin.GeometryModel, pairs, q) -> np.ndarray:
+    """coal distances of ``pairs`` (index tuples) at q, through ``pin.computeDistances``."""
+    if not pairs:
+        return np.zeros(0)
+    _set_pairs(geom, pairs)
+    gdata = geom.createData()
+    pin.computeDistances(model, model.createData(), geom, gdata, np.asarray(q, float))
+    return np.array([r.min_distance for r in gdata.distanceResults])
