@@ -53,7 +53,7 @@ def enclosing_points(shape) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """``(centres (n, 3), radii (n,), triangles or None)``: balls whose hull contains the solid.
 
     For a mesh the balls are its vertices (radius 0) and the triangles index them, so that a
-    fit can keep each triangle whole inside one convex piece.
+    fit can keep each triangle (or each piece of its subdivision) inside one convex piece.
     """
     if is_mesh(shape):
         vertices, triangles = mesh_arrays(shape)

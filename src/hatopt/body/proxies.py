@@ -1,20 +1,26 @@
 """Capsules around the humanoid's body for the optimiser, and their smooth clearances in CasADi.
 
-Every rigid body in a pair of :func:`hatopt.body.collision.body_collision` gets one to
+Every body in a pair of :func:`hatopt.body.collision.body_collision` gets one to
 ``max_capsules`` capsules (:func:`fit_proxies`): a moving body is everything on one joint of
 the arm (Talos's ``arm_left_7_joint`` carries the wrist, its sensor and the whole gripper),
-a fixed body everything on one joint of the full robot (the torso, the head with its
-camera, a thigh). The capsules are fitted to :func:`hatopt.body.meshes.enclosing_points` of
-the body's pieces, which guarantees that **every vertex of every collision mesh lies inside
-a capsule** (hence, capsules being convex, every triangle: each triangle is kept whole in
-one capsule), every primitive too. A body is split in k > 1 capsules (k-means of its
-triangles) only when that saves at least ``min_gain`` of the volume.
+a fixed body is one link (the torso, the head, a thigh; G1's head and torso are one rigid
+body in the URDF, but one capsule around both would bury the head in the torso's width).
+
+The capsules are fitted to :func:`hatopt.body.meshes.enclosing_points` of the body's pieces
+so that **every vertex of every collision mesh lies inside a capsule**, and every triangle
+too: a triangle's three vertices are inside one same capsule, which is convex. A body split
+in k > 1 capsules (k-means) has its triangles subdivided first (a hull's long thin
+triangles would otherwise force every capsule to span the body); each sub-triangle is then
+inside one capsule, so the surface is still covered. Primitives (Talos's wrist cylinders,
+G1's shoulder cylinders) are kept whole in one capsule. Splitting is kept only when it
+saves at least ``min_gain`` of the volume.
 
 :func:`clearance_function` gives ``q -> d``, one row per capsule pair that can meet (from
 the body pairs), each a C-infinity lower bound of the capsules' signed distance
-(:func:`hatopt.body.capsules.smooth_distance`); so ``d(q) >= margin`` implies that the
-meshes inside are at least ``margin`` apart. Capsule pairs that already overlap in the
-reference pose cannot be satisfied from the start and are left out, and reported.
+(:func:`hatopt.body.capsules.smooth_distance`); so ``d(q) >= margin`` implies that the mesh
+surfaces inside are at least ``margin`` apart (and, from a start where they are apart, that
+the solids never meet). Capsule pairs that already overlap in the reference pose cannot be
+satisfied from the start: they are left out, and reported.
 """
 
 from __future__ import annotations
@@ -202,13 +208,14 @@ def _piece_volume(shape) -> float:
 def _capsules_for(collision: BodyCollision, indices, max_capsules: int, min_gain: float,
                   split_min_volume_m3: float, split_edge_m: float) -> tuple[list[Capsule], float]:
     """The body's capsules and the union's volume: one, or k <= max_capsules when the best k
-    saves at least ``min_gain`` of the volume (tried for the arm's bodies and for fixed bodies
-    above ``split_min_volume_m3``)."""
+    saves at least ``min_gain`` of the volume (tried for the arm's bodies, for fixed bodies
+    above ``split_min_volume_m3`` and for those one capsule fits loosely)."""
     single = _fit(_units(collision, indices), 1)
     best, best_volume = single, union_volume(single)
     hull = sum(_piece_volume(collision.geometry.geometryObjects[i].geometry) for i in indices)
     moving = collision.geometry.geometryObjects[indices[0]].parentJoint > 0
-    if max_capsules < 2 or (hull < split_min_volume_m3 and not moving):
+    loose = best_volume > 2.0 * hull and hull >= split_min_volume_m3 / 10  # doubled, and not a finger
+    if max_capsules < 2 or not (moving or loose or hull >= split_min_volume_m3):
         return best, best_volume
     units = _units(collision, indices, split_edge_m)
     for k in range(2, max_capsules + 1):
@@ -224,17 +231,19 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
                 rest_tolerance_m: float = 0.0) -> ProxySet:
     """Capsules for every body in ``collision.pairs`` and the capsule pairs (module docstring).
 
-    The arm's bodies, and fixed bodies whose pieces' hulls exceed ``split_min_volume_m3`` (5 L:
-    Talos's torso, pelvis, thighs), are also fitted with 2..``max_capsules`` capsules, their triangles subdivided to
+    The arm's bodies, fixed bodies whose pieces' hulls exceed ``split_min_volume_m3`` (5 L:
+    Talos's torso, pelvis, thighs) and those above a tenth of it that one capsule more than
+    doubles (G1's chest logo), are also fitted
+    with 2..``max_capsules`` capsules, their triangles subdivided to
     ``split_edge_m`` and clustered; the best is kept if it saves ``min_gain`` of the volume.
     Capsule pairs closer than ``rest_tolerance_m`` at the reference pose are left out (and
     listed in ``overlapping_at_rest``).
     """
     objects = collision.geometry.geometryObjects
 
-    def key(i: int):
+    def key(i: int):  # the arm's rigid bodies; the rest of the body link by link
         j = objects[i].parentJoint
-        return ("joint", j) if j > 0 else ("body", collision.rigid_body[i])
+        return ("joint", j) if j > 0 else ("link", objects[i].parentFrame)
 
     used_keys = {key(i) for p in collision.pairs for i in (p.first, p.second)}
     groups: dict = {}
