@@ -84,7 +84,7 @@ def _meshes_collide(gate, pair, q) -> bool:
 
 
 def test_the_whole_motion_is_sampled_at_1_khz(baseline):
-    trajectory, result = baseline
+    _, result = baseline
     assert result.rate_hz >= 1000 and result.samples == 3001
     assert len(result.per_pair) == 477
     assert 0.0 <= min(m.time_s for m in result.per_pair) and max(m.time_s for m in result.per_pair) <= 3.0

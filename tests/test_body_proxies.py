@@ -78,11 +78,15 @@ def test_every_mesh_vertex_and_surface_point_is_inside_its_bodys_capsules(fitted
 
 
 def test_fit_capsule_contains_random_balls_and_is_tight_for_a_capsule_shaped_cloud():
+    for seed in range(150):  # clouds of every shape, flat ones (qhull's degenerate case) included
+        rng = np.random.default_rng(seed)
+        centres = rng.normal(size=(60, 3)) * rng.uniform(0.005, 0.3, 3)
+        if seed % 3 == 0:
+            centres[:, 2] = 0.01
+        radii = rng.uniform(0, 0.01, 60) if seed % 2 else np.zeros(60)
+        c = fit_capsule(centres, radii)
+        assert np.all(_segment_distance(centres, c) + radii <= c.radius), seed
     rng = np.random.default_rng(2)
-    centres = rng.normal(size=(300, 3)) * [0.1, 0.02, 0.02]
-    radii = rng.uniform(0, 0.01, 300)
-    c = fit_capsule(centres, radii)
-    assert np.all(_segment_distance(centres, c) + radii <= c.radius + 1e-12)
     # points on a known capsule (axis along y, length 0.3, radius 0.05): the fit finds its volume
     d = rng.normal(size=(3000, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)

@@ -53,7 +53,7 @@ class Capsule:
     def volume(self) -> float:
         return math.pi * self.radius**2 * self.length + 4.0 / 3.0 * math.pi * self.radius**3
 
-    def transformed(self, R: np.ndarray, p: np.ndarray) -> "Capsule":
+    def transformed(self, R: np.ndarray, p: np.ndarray) -> Capsule:
         return Capsule(R @ self.a + p, R @ self.b + p, self.radius)
 
 
@@ -141,19 +141,20 @@ def _nelder_mead(f, x0: np.ndarray, step: np.ndarray, iterations: int = 160) -> 
 
 
 def hull_vertices(points: np.ndarray) -> np.ndarray:
-    """The vertices of the points' convex hull (coal/qhull); all points if too few or flat."""
+    """The vertices of the points' convex hull (coal/qhull); all the points when they are few
+    or (nearly) flat: coal 3.0.3's qhull call crashes the process on coplanar input."""
     points = np.unique(np.asarray(points, float), axis=0)
     if len(points) < 8:
         return points
-    try:
-        bvh = coal.BVHModelOBBRSS()
-        bvh.beginModel(0, len(points))
-        bvh.addVertices(np.asarray(points, float))
-        bvh.endModel()
-        bvh.buildConvexHull(False, "Qt")
-        return np.asarray(bvh.convex.points(), float)
-    except Exception:  # degenerate (coplanar) input: qhull refuses it
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    if spread[-1] <= 1e-4 * spread[0]:
         return points
+    bvh = coal.BVHModelOBBRSS()
+    bvh.beginModel(0, len(points))
+    bvh.addVertices(points)
+    bvh.endModel()
+    bvh.buildConvexHull(False, "Qt")
+    return np.asarray(bvh.convex.points(), float)
 
 
 def fit_capsule(centres: np.ndarray, radii: np.ndarray | None = None) -> Capsule:
@@ -187,9 +188,12 @@ def fit_capsule(centres: np.ndarray, radii: np.ndarray | None = None) -> Capsule
     c, u = line(x)
     R = _best_radius(*_axis_coordinates(work, c, u), work_r)[1]
     s, rho = _axis_coordinates(centres, c, u)  # every ball, not only the extreme points
-    R = max(R, float(np.max(rho + radii))) * (1 + 1e-12) + 1e-12
-    lo, hi = _segment_for(s, rho, radii, R)
-    return Capsule(c + float(lo) * u, c + float(hi) * u, R)
+    R = max(R, float(np.max(rho + radii)))
+    lo, hi = (float(x) for x in _segment_for(s, rho, radii, R))
+    if hi - lo < 1e-6:  # a sphere (within R + (hi - lo) / 2 of the midpoint), exactly: b == a
+        R, lo, hi = R + 0.5 * (hi - lo), 0.5 * (lo + hi), 0.5 * (lo + hi)
+    # an extreme ball touches the surface: 1 nm more absorbs the rounding of c + lo u
+    return Capsule(c + lo * u, c + hi * u, R * (1 + 1e-9) + 1e-9)
 
 
 def capsule_distance(c1: Capsule, c2: Capsule) -> float:

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from ..robots import _example_robot
 
-_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+REVOLUTE_JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 
 
 @dataclass(frozen=True)
@@ -80,11 +80,11 @@ class BodyCollision:
         n = self.geometry.ngeoms
         moving = int(self.moving.sum())
         kinds = [p.kind for p in self.pairs]
-        lines = [f"{self.robot} arm ({len(self.joints)} joints): {n} collision pieces, {moving} moving, "
-                 f"{n - moving} fixed",
-                 f"pairs kept: {len(self.pairs)} ({kinds.count('moving/fixed')} moving/fixed, "
-                 f"{kinds.count('moving/moving')} moving/moving); excluded: {len(self.adjacent)} adjacent, "
-                 f"{len(self.out_of_reach)} out of reach, {len(self.in_contact)} in contact at rest"]
+        lines = [(f"{self.robot} arm ({len(self.joints)} joints): {n} collision pieces, {moving} moving, "
+                  f"{n - moving} fixed"),
+                 (f"pairs kept: {len(self.pairs)} ({kinds.count('moving/fixed')} moving/fixed, "
+                  f"{kinds.count('moving/moving')} moving/moving); excluded: {len(self.adjacent)} adjacent, "
+                  f"{len(self.out_of_reach)} out of reach, {len(self.in_contact)} in contact at rest")]
         lines += [f"in contact at rest: {p.label} ({p.rest_distance * 1e3:.1f} mm)" for p in self.in_contact]
         return lines
 
@@ -126,7 +126,7 @@ def _chain_reach(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
     reach = np.zeros(model.njoints)
     for j in range(1, model.njoints):
         parent = model.parents[j]
-        revolute = model.joints[j].shortname() in _REVOLUTE
+        revolute = model.joints[j].shortname() in REVOLUTE_JOINTS
         if parent == 0:
             root[j], reach[j] = j, 0.0 if revolute else np.inf
         else:

@@ -7,10 +7,13 @@ its time, and the smallest of all. Nothing is shared with the optimiser's proxie
 The signed mesh clearance of a pair at one configuration:
 
 * apart: coal's distance between the two meshes (primitives as themselves);
-* overlapping (coal reports 0 for meshes that intersect; one mesh may also sit wholly inside
-  the other): minus the largest depth of a point of one solid inside the other
+* overlapping: minus the largest depth of a point of one solid inside the other
   (:func:`hatopt.body.meshes.penetration_lower_bound`), a lower bound of the penetration
-  depth measured on the meshes. Inside an open mesh (iCub's) no depth is claimed: 0.
+  depth measured on the meshes. coal alone would not do: it reports 0 for meshes whose
+  surfaces cross, and a *positive* distance for a piece wholly inside another (the optimum
+  of ``problems/talos_hat.yaml`` puts Talos's wrist sensor cylinder 30.7 mm deep inside the
+  thigh, where coal's mesh distance says 4.7 mm apart). Inside an open mesh (most of G1's,
+  half of iCub's) no depth is claimed: crossing surfaces give 0.
 
 Speed. coal's mesh-mesh distance costs 30-750 us per pair here (Talos; ~250 us typical), so
 3 s at 1 kHz on Talos's 477 pairs would take ~6 minutes; even the convex hulls' GJK at every
@@ -46,7 +49,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .collision import _REVOLUTE, BodyCollision, Pair, bounding_sphere
+from .collision import REVOLUTE_JOINTS, BodyCollision, Pair, bounding_sphere
 from .meshes import hull_of, is_mesh, penetration_lower_bound, solid
 
 # A pair's minimum is exact to within these (samples are skipped only when their bound is
@@ -120,7 +123,7 @@ class MeshGate:
         self._result.clear()
         d = coal.distance(self._shapes[a], _transform(Ma), self._shapes[b], _transform(Mb), self._request,
                           self._result)
-        return float(d) if d > 0 else float(min(d, 0.0))
+        return float(d)  # apart; 0 when the meshes' surfaces meet (signed for primitives)
 
     def at(self, q) -> np.ndarray:
         """Signed mesh clearance of every pair at one configuration (every pair on the meshes)."""
@@ -244,7 +247,7 @@ class MeshGate:
             centre, radius = bounding_sphere(g)
             arms, j, offset = {}, g.parentJoint, float(np.linalg.norm(centre) + radius)
             while j > 0 and arms is not None:
-                if model.joints[j].shortname() not in _REVOLUTE:
+                if model.joints[j].shortname() not in REVOLUTE_JOINTS:
                     arms = None
                     break
                 arms[j] = offset

@@ -300,7 +300,7 @@ def clearance_function(proxies: ProxySet, sym: SymbolicModel | None = None) -> t
         if p.joint not in placement:
             placement[p.joint] = sym.frame_placement(_joint_frame(model, p.joint))(q)
         pos, rot = placement[p.joint]
-        ends.append((pos + casadi.mtimes(rot, casadi.DM(p.capsule.a)), pos + casadi.mtimes(rot, casadi.DM(p.capsule.b))))
+        ends.append(tuple(pos + casadi.mtimes(rot, casadi.DM(end)) for end in (p.capsule.a, p.capsule.b)))
     rows = []
     for a, b in proxies.pairs:
         ca, cb = proxies.proxies[a].capsule, proxies.proxies[b].capsule

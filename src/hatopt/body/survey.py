@@ -7,6 +7,7 @@ configurations are free of self-collision on the meshes), the collision pieces (
 vertices, convex/closed/open), the pairs of :func:`~hatopt.body.collision.body_collision`,
 the capsule fit (time, volume excess) and the gate's time on a 3 s motion at 1 kHz. These
 are the numbers behind the choice of the second humanoid (docs/body-collision.md).
+``python -m hatopt.body.survey --talos-gate`` runs the gate on the shipped Talos problem.
 """
 
 from __future__ import annotations
@@ -104,11 +105,40 @@ def survey(robot: str, samples: int = 20000, seed: int = 0) -> dict:
     motion = QuinticTrajectory(model, collision.q_ref, goal, 3.0)
     result = gate.along(motion)
     out["gate_3s_1kHz_s"] = result.seconds
-    out["gate_minimum"] = f"{result.minimum.label} {result.minimum.distance_m * 1e3:.1f} mm at {result.minimum.time_s:.3f} s"
+    worst = result.minimum
+    out["gate_minimum"] = f"{worst.label} {worst.distance_m * 1e3:.1f} mm at {worst.time_s:.3f} s"
     return out
 
 
+def talos_gate(problem_path: str = "problems/talos_hat.yaml") -> None:
+    """The gate on the shipped Talos problem's baseline and collocation optimum, with its costs."""
+    from ..baseline import plan_baseline
+    from ..diagnose import precheck
+    from ..pipeline import plan
+    from ..problem import load_problem
+    from .mesh_clearance import clearance_verdicts
+
+    problem = load_problem(problem_path)
+    model = problem.build_model()
+    goal = precheck(problem, model)
+    gate = MeshGate(body_collision("talos", problem.robot.joints, model))
+    plans = {"baseline": plan_baseline(problem, model, goal, problem.duration_s).trajectory,
+             "optimum": plan(problem, model, goal, judge_baseline=False).result.trajectory}
+    for name, trajectory in plans.items():
+        result = gate.along(trajectory)
+        inside = sum(m.distance_m < 0 for m in result.per_pair)
+        print(f"{name}: {result.samples} samples x {len(result.per_pair)} pairs in {result.seconds:.2f} s "
+              f"({result.mesh_evaluations} mesh and {result.hull_evaluations} extra hull evaluations); "
+              f"{inside} pairs inside")
+        for line in clearance_verdicts(result)[:8]:
+            print("   ", line)
+
+
 def main(argv=None) -> None:
+    argv = list(argv or [])
+    if "--talos-gate" in argv:
+        talos_gate()
+        return
     for robot in (argv if argv else ["talos", "g1", "icub"]):
         for key, value in survey(robot).items():
             print(f"{robot:6s} {key:30s} {value:.4g}" if isinstance(value, float) else f"{robot:6s} {key:30s} {value}")
