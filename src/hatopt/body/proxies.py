@@ -214,7 +214,7 @@ def _capsules_for(collision: BodyCollision, indices, max_capsules: int, min_gain
     best, best_volume = single, union_volume(single)
     hull = sum(_piece_volume(collision.geometry.geometryObjects[i].geometry) for i in indices)
     moving = collision.geometry.geometryObjects[indices[0]].parentJoint > 0
-    loose = best_volume > 2.0 * hull and hull >= split_min_volume_m3 / 10  # doubled, and not a finger
+    loose = best_volume > 2.0 * hull and hull >= split_min_volume_m3 / 20  # doubled, and not a finger
     if max_capsules < 2 or not (moving or loose or hull >= split_min_volume_m3):
         return best, best_volume
     units = _units(collision, indices, split_edge_m)
@@ -232,7 +232,7 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
     """Capsules for every body in ``collision.pairs`` and the capsule pairs (module docstring).
 
     The arm's bodies, fixed bodies whose pieces' hulls exceed ``split_min_volume_m3`` (5 L:
-    Talos's torso, pelvis, thighs) and those above a tenth of it that one capsule more than
+    Talos's torso, pelvis, thighs) and those above a twentieth of it that one capsule more than
     doubles (G1's chest logo), are also fitted
     with 2..``max_capsules`` capsules, their triangles subdivided to
     ``split_edge_m`` and clustered; the best is kept if it saves ``min_gain`` of the volume.
