@@ -38,7 +38,11 @@ def test_quintic_derivatives_and_torques_match_finite_differences_and_rnea(hat_3
         np.testing.assert_allclose(s["tau"][i], pin.rnea(model, data, s["q"][i], s["v"][i], s["a"][i]), atol=1e-12)
 
 
-@pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
+# talos_hat's goal puts the gripper inside the head: no plan of it is feasible (tests/test_spatial.py)
+FEASIBLE = [p for p in PROBLEMS if p.stem != "talos_hat"]
+
+
+@pytest.mark.parametrize("path", FEASIBLE, ids=lambda p: p.stem)
 def test_optimum_is_feasible_and_beats_a_feasible_baseline(path):
     run = solved(path)
     verdict = run.verdict

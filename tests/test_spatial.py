@@ -1,4 +1,4 @@
-"""Arms in 3-D: a 7-joint arm cut out of Talos places a hat above its own head.
+"""Arms in 3-D: a 7-joint arm cut out of Talos lifts a hat above its own head.
 
 The whole pipeline runs as for the planar arms (numerical IK + quintic baseline, collocation,
 independent verification, report and plots), and the results are checked against
@@ -27,10 +27,18 @@ def talos():
     return solved(TALOS)
 
 
-def test_the_optimum_is_feasible_and_the_quintic_is_not(talos):
-    assert talos.result.success and talos.verdict.feasible, talos.verdict.violations
-    assert not talos.baseline_verdict.feasible
+def test_both_plans_pass_through_the_robots_own_body_and_the_verdict_says_so(talos):
+    """The shipped goal puts the gripper inside the head (every IK solution of that pose does),
+    and the optimiser does not know the body yet: coal on the robot's collision meshes (every
+    pair that matters) finds it along both plans, so neither is feasible."""
+    assert talos.result.success
+    for verdict in (talos.verdict, talos.baseline_verdict):
+        assert not verdict.feasible and verdict.body_pairs_checked > 400
+        assert verdict.min_clearance_m < -0.03 and verdict.body_clearance[0]["distance_m"] == verdict.min_clearance_m
+        assert any(v.startswith("clearance: gripper_left") and "head_2_link" in v for v in verdict.violations)
+    # the quintic also breaks joint 2's torque limit; the optimum keeps every limit and the dynamics
     assert any(v.startswith("torque joint 2 exceeds") for v in talos.baseline_verdict.violations)
+    assert all(v.startswith("clearance: ") for v in talos.verdict.violations), talos.verdict.violations
     assert talos.verdict.effort < 0.2 * talos.baseline_verdict.effort  # 108 vs 877 N²m²s
 
 
@@ -61,12 +69,13 @@ def test_torques_are_inverse_dynamics_of_the_motion(talos):
 
 def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
     result = run_cli("solve", TALOS, "--out", tmp_path)
-    assert result.returncode == 0, result.stderr  # the optimum is feasible (the baseline is not)
+    assert result.returncode == 1, result.stderr  # the optimum passes through the robot's own body
     folder = tmp_path / "talos_hat"
     assert sorted(p.name for p in folder.glob("*.png")) == ["joints.png", "path3d.png", "torques.png"]
     report = json.loads((folder / "report.json").read_text())
     assert report["goal"]["rpy_deg"] == [-90.0, 0.0, -56.0]
-    assert report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]
+    assert not report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]
+    assert report["planners"]["collocation"]["body_pairs_checked"] > 400
 
 
 @pytest.mark.parametrize("change,message", [

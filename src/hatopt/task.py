@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -43,6 +44,25 @@ class Task:
     goal: GoalPose
     q_start: np.ndarray
     duration: FixedDuration | FreeDuration
+
+    @cached_property
+    def body(self):
+        """The robot's own collision geometry and the pairs that matter (``body.collision``) for an
+        arm cut out of a humanoid; None for a planar arm (its obstacles are the ``scene``)."""
+        if self.planar:
+            return None
+        from hatopt.body.collision import body_collision
+
+        return body_collision(self.problem.robot.name, self.problem.robot.joints, self.model)
+
+    @cached_property
+    def body_gate(self):
+        """The coal mesh gate over :attr:`body`'s pairs (built once per task), or None."""
+        if self.body is None:
+            return None
+        from hatopt.body.mesh_clearance import MeshGate
+
+        return MeshGate(self.body)
 
     @property
     def name(self) -> str:

@@ -12,7 +12,9 @@ Nothing here uses the CasADi expressions that produced a plan: the forward dynam
 * **limits** sampled densely (``samples_per_interval`` per interval, at least 10) — joint
   positions, velocities and torques, within a relative tolerance;
 * **boundary conditions** — start state, rest at the end, final gripper pose;
-* **clearance** (with a scene) — coal on the extruded shapes at :data:`CLEARANCE_RATE_HZ`;
+* **clearance** — with a scene, coal on the extruded shapes; for an arm cut out of a humanoid,
+  coal on the robot's own collision meshes (every pair that matters, ``body``); both at
+  :data:`CLEARANCE_RATE_HZ`;
 * **the solver's outcome** (for an optimiser's plan) — a failed solve is never feasible.
 
 The verdict, built once and frozen, is ``feasible`` plus a list of named violations, e.g.
@@ -65,6 +67,9 @@ class Verdict:
     max_dynamics_residual_Nm: float = 0.0
     dynamics_residuals_Nm: list[float] = field(default_factory=list, repr=False)
     min_clearance_m: float | None = None
+    # an arm in 3-D: the closest pairs of the robot's own bodies (coal on the meshes), closest first
+    body_clearance: list[dict] = field(default_factory=list)
+    body_pairs_checked: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -204,6 +209,21 @@ def clearance_violations(task: Task, trajectory: Trajectory) -> tuple[float | No
                        f"below the {scene.margin_m * 1000:g} mm margin"]
 
 
+BODY_PAIRS_REPORTED = 10  # the closest pairs of the robot's own bodies listed in a verdict
+
+
+def body_clearance(task: Task, trajectory: Trajectory):
+    """The robot's own bodies along ``trajectory`` (coal on the collision meshes at
+    :data:`CLEARANCE_RATE_HZ`): (smallest clearance, the closest pairs, pairs checked, violations)."""
+    from hatopt.body.mesh_clearance import clearance_verdicts
+
+    found = task.body_gate.along(trajectory, rate_hz=CLEARANCE_RATE_HZ)
+    closest = sorted(found.per_pair, key=lambda m: m.distance_m)[:BODY_PAIRS_REPORTED]
+    pairs = [{"pair": m.label, "distance_m": m.distance_m, "time_s": m.time_s} for m in closest]
+    minimum = None if found.minimum is None else found.minimum.distance_m
+    return minimum, pairs, len(found.per_pair), clearance_verdicts(found)
+
+
 def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = None) -> Verdict:
     """Judge ``trajectory`` against ``task`` (see the module docstring); ``solver`` is how the solve
     that produced it ended, for an optimiser's plan."""
@@ -256,6 +276,10 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
 
     clearance, too_close = clearance_violations(task, trajectory)
     violations += too_close
+    body_pairs, body_checked = [], 0
+    if task.body_gate is not None:
+        clearance, body_pairs, body_checked, inside = body_clearance(task, trajectory)
+        violations += inside
     if solver is not None and not solver.success:
         violations[:0] = [f"solver: {solver.summary}"] + [f"last iterate: {v}" for v in solver.last_iterate]
 
@@ -277,4 +301,6 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
         max_dynamics_residual_Nm=float(np.max(residuals)),
         dynamics_residuals_Nm=residuals.tolist(),
         min_clearance_m=clearance,
+        body_clearance=body_pairs,
+        body_pairs_checked=body_checked,
     )
