@@ -1,4 +1,4 @@
-"""The ``hatopt`` command line: solve, compare, pareto, workspace, validate, eom, bench.
+"""The ``hatopt`` command line: solve, compare, pareto, sweep, workspace, validate, eom, bench.
 
 Exit codes (``../shared/design.md``): 0 solved and feasible; 1 solved but not feasible,
 the goal impossible, or the solver failed (the report still says why); 2 bad input.
@@ -218,6 +218,61 @@ def pareto(file, out_dir, points, factor):
                       str(row["iterations"]))
     out.print(table)
     out.print(f"wrote {len(files)} files to {folder}/")
+
+
+@main.command(name="sweep")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(1, 512),
+              help="Worker processes of the embedded Dask LocalCluster (one thread each).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Send the work to a running Dask scheduler (tcp://HOST:8786) instead.")
+@click.option("--out", "out_dir", default=None, type=click.Path(file_okay=False),
+              help="Output folder [default: the file's out:, else results/sweeps/NAME].")
+@click.option("--chunk", default=None, type=click.IntRange(1, 1000),
+              help="Variants per task [default: a group's share per worker, at most 8].")
+@click.option("--group/--no-group", default=True, show_default=True,
+              help="Group variants by NLP structure; --no-group: one variant per task, shuffled (to measure).")
+@click.option("--plots/--no-plots", default=True, show_default=True)
+@click.option("--dry-run", is_flag=True, help="Check the file, count variants and tasks, solve nothing.")
+def sweep_command(file, workers, scheduler, out_dir, chunk, group, plots, dry_run):
+    """Solve every variant of sweep FILE on Dask: OUT/variants/*.json, OUT/sweep.csv, plots.
+
+    Exit codes: 0 every variant has its answer (feasible or not, impossible, invalid);
+    1 some variants failed (solver error, workers lost); 2 bad input; 130 interrupted
+    (rerun the same command to resume)."""
+    from hatopt.studies import sweep as engine
+    from hatopt.studies.axes import SweepError, load_sweep
+
+    try:
+        spec = load_sweep(file)
+    except SweepError as exc:
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
+        sys.exit(EXIT_BAD_INPUT)
+    out_dir = Path(out_dir) if out_dir else (spec.out or DEFAULT_OUT / "sweeps" / spec.name)
+    if dry_run:
+        variants, todo, skipped = engine.plan_work(spec, engine.ResultStore(out_dir))
+        chunks = engine.make_chunks(todo, workers, group, chunk)
+        out.print(f"{file}: {len(variants)} variants ({sum(v.problem is None for v in variants)} invalid), "
+                  f"{len(todo)} to solve, {skipped} done before, "
+                  f"{len({engine.structure_key(v.problem) for v in todo})} NLP structures, {len(chunks)} tasks")
+        return
+    progress = engine.RichProgress(spec.name, err) if err.is_terminal else engine.LineProgress(spec.name)
+    try:
+        with engine.connect(workers, scheduler) as client:
+            err.print(f"Dask dashboard: {client.dashboard_link}", soft_wrap=True)
+            client.run(engine.warm_up)
+            result = engine.run_sweep(spec, out_dir, client, group=group, chunk=chunk, progress=progress,
+                                      plots=plots)
+    except engine.ClusterError as exc:
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
+        sys.exit(EXIT_BAD_INPUT)
+    except KeyboardInterrupt:
+        err.print(f"interrupted: every result received is in {out_dir}/variants/; run the same command to resume")
+        sys.exit(EXIT_INTERRUPTED)
+    out.print(engine.summary_table(spec, result))
+    out.print(f"wrote {out_dir}/sweep.csv, {len(result.files) - 1} more files and "
+              f"{len(result.solved)} results in {out_dir}/variants/")
+    sys.exit(EXIT_INFEASIBLE if result.statuses.get("error") else EXIT_FEASIBLE)
 
 
 @main.command()
