@@ -23,7 +23,7 @@ from hatopt.checks.diagnose import precheck  # noqa: E402
 from hatopt.pipeline import plan  # noqa: E402
 from hatopt.studies.axes import SweepError, load_sweep, problem_hash  # noqa: E402
 from hatopt.studies.store import ResultStore  # noqa: E402
-from hatopt.studies.sweep import make_chunks, run_sweep, structure_key, warm_up  # noqa: E402
+from hatopt.studies.sweep import assign_workers, make_chunks, run_sweep, structure_key, warm_up  # noqa: E402
 from hatopt.task import resolve  # noqa: E402
 
 HAT = ROOT / "problems" / "hat_3r.yaml"
@@ -180,4 +180,8 @@ def test_variants_broadcast_per_joint_values_and_draw_reproducibly(tmp_path):
     assert len({structure_key(v.problem) for v in variants}) == 2
     chunks = make_chunks(variants, workers=2)
     assert all(len({structure_key(v.problem) for v in c}) == 1 for c in chunks)
+    preferred = assign_workers(chunks, ["tcp://a", "tcp://b"])  # one structure per worker: each built once
+    assert {structure_key(c[0].problem): w for c, w in zip(chunks, preferred)} != {} and len(set(preferred)) == 2
+    assert all(len({w for c, w in zip(chunks, preferred) if structure_key(c[0].problem) == key}) == 1
+               for key in {structure_key(v.problem) for v in variants})
     assert ResultStore(tmp_path).read("0" * 64) is None

@@ -193,21 +193,31 @@ def compare(files, out_dir, plots, backend, compile_):
               help="Durations in the sweep.")
 @click.option("--factor", default=DEFAULT_FACTOR, show_default=True, type=click.FloatRange(1.05, 20.0),
               help="The sweep goes from T* to FACTOR x T*.")
-def pareto(file, out_dir, points, factor):
+@click.option("--workers", default=0, show_default=True, type=click.IntRange(0, 512),
+              help="Solve the durations on N local Dask workers (0: in this process).")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="... or on a running Dask scheduler.")
+def pareto(file, out_dir, points, factor, workers, scheduler):
     """Minimum time T*, then minimum effort at durations from T* to FACTOR x T*: OUT/NAME/pareto.*"""
     from rich.progress import Progress
 
     from hatopt.checks.diagnose import ImpossibleProblem
     from hatopt.pareto import sweep, write_sweep
+    from hatopt.studies import sweep as engine
 
     problem = _load(file)
-    with _interruptible(), Progress(console=err, transient=True) as progress:
-        task = progress.add_task(f"{problem.name}: minimum time, then {points} durations", total=points)
-        try:
-            data = sweep(problem, points, factor, on_point=lambda i, n: progress.update(task, completed=i))
-        except (ImpossibleProblem, RuntimeError) as exc:
-            err.print(f"impossible: {file}: {exc}", soft_wrap=True)
-            sys.exit(EXIT_INFEASIBLE)
+    cluster = engine.connect(workers, scheduler) if workers or scheduler else contextlib.nullcontext()
+    try:
+        with _interruptible(), cluster as client, Progress(console=err, transient=True) as progress:
+            task = progress.add_task(f"{problem.name}: minimum time, then {points} durations", total=points)
+            try:
+                data = sweep(problem, points, factor, on_point=lambda i, n: progress.update(task, completed=i),
+                             client=client)
+            except (ImpossibleProblem, RuntimeError) as exc:
+                err.print(f"impossible: {file}: {exc}", soft_wrap=True)
+                sys.exit(EXIT_INFEASIBLE)
+    except engine.ClusterError as exc:
+        err.print(f"error: {exc}", soft_wrap=True)
+        sys.exit(EXIT_BAD_INPUT)
     folder = Path(out_dir) / problem.name
     files = write_sweep(folder, data)
     table = Table(title=f"{problem.name}: T* = {data['minimum_time_s']:.3f} s")
@@ -260,6 +270,8 @@ def sweep_command(file, workers, scheduler, out_dir, chunk, group, plots, dry_ru
     try:
         with engine.connect(workers, scheduler) as client:
             err.print(f"Dask dashboard: {client.dashboard_link}", soft_wrap=True)
+            if engine.threads_note(client):
+                err.print(engine.threads_note(client), soft_wrap=True)
             client.run(engine.warm_up)
             result = engine.run_sweep(spec, out_dir, client, group=group, chunk=chunk, progress=progress,
                                       plots=plots)

@@ -23,24 +23,53 @@ DEFAULT_POINTS = 8
 DEFAULT_FACTOR = 3.0
 
 
-def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAULT_FACTOR, on_point=None) -> dict:
-    """T* and the minimum effort at ``points`` durations in [T*, factor·T*] (geometric spacing)."""
+def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAULT_FACTOR, on_point=None,
+          client=None) -> dict:
+    """T* and the minimum effort at ``points`` durations in [T*, factor·T*] (geometric spacing);
+    with a Dask ``client``, the fixed-duration solves run on its workers (``hatopt sweep``'s engine)."""
     free = resolve(problem.model_copy(update={"duration_s": "free"}))
     goal = precheck(free)
     fastest = plan(free, goal)
     if not fastest.result.success:
         raise RuntimeError(f"the minimum-time problem did not solve: {fastest.result.status}")
     t_star = fastest.result.duration_s
-    rows = []
     # just above T* the fixed-time problem is barely feasible; start the sweep a hair above it
-    for i, duration in enumerate(t_star * np.geomspace(1.01, factor, points)):
-        fixed = free.with_problem(problem.model_copy(update={"duration_s": float(duration)}))
-        run = plan(fixed, goal, judge_baseline=False)  # warm-started from the baseline, as `hatopt solve`
-        rows.append({"duration_s": float(duration), "effort": run.verdict.effort, "feasible": run.verdict.feasible,
-                     "iterations": run.result.iterations, "solver_status": run.result.status})
-        if on_point is not None:
-            on_point(i + 1, points)
+    durations = [float(d) for d in t_star * np.geomspace(1.01, factor, points)]
+    if client is not None:
+        rows = _on_cluster(problem, durations, client, on_point)
+    else:
+        rows = []
+        for i, duration in enumerate(durations):
+            fixed = free.with_problem(problem.model_copy(update={"duration_s": duration}))
+            run = plan(fixed, goal, judge_baseline=False)  # warm-started from the baseline, as `hatopt solve`
+            rows.append({"duration_s": duration, "effort": run.verdict.effort, "feasible": run.verdict.feasible,
+                         "iterations": run.result.iterations, "solver_status": run.result.status})
+            if on_point is not None:
+                on_point(i + 1, points)
     return {"problem": problem.name, "minimum_time_s": t_star, "factor": factor, "points": rows}
+
+
+def _on_cluster(problem: Problem, durations: list[float], client, on_point) -> list[dict]:
+    """The fixed-duration solves as tasks of ``hatopt sweep``'s engine (one duration each)."""
+    from distributed import as_completed
+
+    from hatopt.studies.axes import problem_hash
+    from hatopt.studies.sweep import solve_chunk
+
+    variants = [Problem.model_validate({**problem.model_dump(mode="json"), "duration_s": d}) for d in durations]
+    futures = {client.submit(solve_chunk, [(problem_hash(v), v.model_dump(mode="json"))], "pareto", pure=False): i
+               for i, v in enumerate(variants)}
+    rows: list = [None] * len(variants)
+    for done, future in enumerate(as_completed(futures), 1):
+        i, record = futures[future], future.result()[0]
+        if record["status"] != "ok":
+            raise RuntimeError(f"the solve at {durations[i]:.3f} s ended {record['status']}: {record['error']}")
+        entry = record["report"]["planners"]["collocation"]
+        rows[i] = {"duration_s": durations[i], "effort": entry["effort"], "feasible": entry["feasible"],
+                   "iterations": entry["iterations"], "solver_status": entry["solver_status"]}
+        if on_point is not None:
+            on_point(done, len(variants))
+    return rows
 
 
 def write_sweep(folder: Path, data: dict) -> list[Path]:

@@ -24,6 +24,7 @@ import os
 import random
 import socket
 import sys
+import threading
 import time
 import uuid
 from collections import Counter
@@ -46,10 +47,12 @@ def solve_variant(key: str, data: dict, source: str = "<sweep>") -> dict:
     from hatopt.checks.diagnose import ImpossibleProblem, precheck
     from hatopt.outputs.report import build_report, planner_entry
     from hatopt.pipeline import plan
+    from hatopt.planners import backends
     from hatopt.problem import Problem
     from hatopt.task import resolve
 
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
+    cached = set(backends._SOLVERS)  # read only: which solvers this process had before (the grouping's gain)
     record = {"hash": key, "status": "error", "error": None, "report": None}
     try:
         problem = Problem.model_validate(data)
@@ -82,13 +85,22 @@ def solve_variant(key: str, data: dict, source: str = "<sweep>") -> dict:
         raise
     except Exception as exc:  # noqa: BLE001 - one variant's crash is that variant's row, not the sweep's end
         record.update(status="error", error=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:2000])
-    record.update(worker=_worker_name(), elapsed_s=time.perf_counter() - started)
+    record.update(worker=_worker_name(), elapsed_s=time.perf_counter() - started, cpu_s=time.process_time() - cpu,
+                  solvers_built=len(set(backends._SOLVERS) - cached))
     return record
 
 
+_ONE_AT_A_TIME = threading.Lock()
+
+
 def solve_chunk(items: list[tuple[str, dict]], source: str = "<sweep>") -> list[dict]:
-    """One task: a chunk of variants of one NLP structure, solved in turn by this worker."""
-    return [solve_variant(key, data, source) for key, data in items]
+    """One task: a chunk of variants of one NLP structure, solved in turn by this worker.
+
+    The solvers a process keeps are shared and not thread-safe (their iteration callback, their
+    statistics), so a worker started with several threads solves one chunk at a time: start
+    workers with ``--nthreads 1`` (and ``--nworkers`` for more processes) to use every core."""
+    with _ONE_AT_A_TIME:
+        return [solve_variant(key, data, source) for key, data in items]
 
 
 def warm_up() -> float:
@@ -155,6 +167,30 @@ def make_chunks(variants: list[Variant], workers: int, group: bool = True, chunk
     return chunks
 
 
+def assign_workers(chunks: list[list[Variant]], workers: list[str]) -> list[str | None]:
+    """A preferred worker for each chunk, so that a group (one NLP structure) stays on as few workers
+    as the balance allows: groups largest first, each given to the least loaded worker up to an
+    equal share of the variants, the rest of it to the next. Submitted as loose restrictions: the
+    scheduler still moves a chunk elsewhere when its worker dies or another one idles (stealing)."""
+    if len(workers) <= 1:
+        return [None] * len(chunks)
+    by_group: dict[str, list[int]] = {}
+    for i, members in enumerate(chunks):
+        by_group.setdefault(structure_key(members[0].problem), []).append(i)
+    share = math.ceil(sum(map(len, chunks)) / len(workers))
+    load = dict.fromkeys(workers, 0)
+    chosen: list[str | None] = [None] * len(chunks)
+    for indices in sorted(by_group.values(), key=lambda idx: -sum(len(chunks[i]) for i in idx)):
+        while indices:
+            worker = min(load, key=load.get)
+            room = max(share - load[worker], len(chunks[indices[0]]))
+            while indices and len(chunks[indices[0]]) <= room:
+                i = indices.pop(0)
+                chosen[i], room = worker, room - len(chunks[i])
+                load[worker] += len(chunks[i])
+    return chosen
+
+
 # ------------------------------------------------------------------------------------ the client
 
 
@@ -174,6 +210,8 @@ class SweepResult:
     workers: int = 0
     solve_wall_s: float = 0.0  # from the first submit to the last result
     per_worker: Counter = field(default_factory=Counter)
+    cpu_s: float = 0.0  # summed over the variants solved now, in the workers
+    solvers_built: int = 0  # NLP solvers the workers built (not found in their process's cache)
     files: list[Path] = field(default_factory=list)
     table: list[dict] = field(default_factory=list)
 
@@ -223,8 +261,10 @@ def run_sweep(sweep: Sweep, out: Path, client, *, group: bool = True, chunk: int
     out = Path(out)
     store = ResultStore(out)
     variants, todo, skipped = plan_work(sweep, store)
-    workers = max(1, sum(client.nthreads().values()))
+    threads = client.nthreads()
+    workers = max(1, len(threads))  # processes: a process solves one chunk at a time (see solve_chunk)
     chunks = make_chunks(todo, workers, group, chunk, seed=sweep.seed or 0)
+    preferred = assign_workers(chunks, sorted(threads)) if group else [None] * len(chunks)
     result = SweepResult(out, len(variants), sum(v.problem is None for v in variants),
                          len({v.hash for v in variants if v.hash}), skipped, tasks=len(chunks), workers=workers)
     if progress is not None:
@@ -233,9 +273,10 @@ def run_sweep(sweep: Sweep, out: Path, client, *, group: bool = True, chunk: int
     token = uuid.uuid4().hex[:8]
     started = time.perf_counter()
     pending: dict = {}
-    for i, members in enumerate(chunks):
+    for i, (members, worker) in enumerate(zip(chunks, preferred)):
         items = [(v.hash, v.problem.model_dump(mode="json")) for v in members]
-        future = client.submit(solve_chunk, items, source, key=f"hatopt-sweep-{token}-{i:05d}", pure=False)
+        future = client.submit(solve_chunk, items, source, key=f"hatopt-sweep-{token}-{i:05d}", pure=False,
+                               workers=None if worker is None else [worker], allow_other_workers=worker is not None)
         pending[future] = members
     written: set[str] = set()
     try:
@@ -256,6 +297,8 @@ def run_sweep(sweep: Sweep, out: Path, client, *, group: bool = True, chunk: int
                 written.add(key)
                 result.solved.append(key)
                 result.per_worker[record.get("worker") or "lost"] += 1
+                result.cpu_s += record.get("cpu_s") or 0.0
+                result.solvers_built += record.get("solvers_built") or 0
                 if progress is not None:
                     progress.advance(record)
                 if on_result is not None:
@@ -295,7 +338,7 @@ def _finish(sweep: Sweep, variants: list[Variant], store: ResultStore, result: S
         "skipped_already_solved": result.skipped, "solved_now": len(result.solved),
         "statuses": dict(result.statuses), "feasible": result.feasible, "tasks": result.tasks,
         "workers": result.workers, "solve_wall_s": result.solve_wall_s, "variants_per_s": result.rate,
-        "per_worker": dict(result.per_worker),
+        "per_worker": dict(result.per_worker), "worker_cpu_s": result.cpu_s, "solvers_built": result.solvers_built,
     }
     result.files.append(write_text(result.out / "summary.json", json.dumps(summary, indent=2) + "\n"))
 
@@ -394,6 +437,15 @@ def _duration(seconds: float) -> str:
     return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
 
 
+def threads_note(client) -> str | None:
+    """A warning when workers have several threads (they solve one chunk at a time anyway)."""
+    many = {address: n for address, n in client.nthreads().items() if n > 1}
+    if not many:
+        return None
+    return (f"note: {len(many)} worker(s) have several threads ({max(many.values())}); hatopt's solvers are kept "
+            f"per process and solve one at a time: start workers with --nthreads 1 --nworkers N to use every core")
+
+
 class ClusterError(RuntimeError):
     """The scheduler cannot be reached, or the embedded cluster cannot start (one line)."""
 
@@ -415,4 +467,6 @@ def summary_table(sweep: Sweep, result: SweepResult):
     if result.solved:
         table.add_row(f"speed ({result.workers} worker{'s' if result.workers != 1 else ''}, {result.tasks} tasks)",
                       f"{result.rate:.2f}/s")
+        table.add_row("worker CPU per variant / solvers built",
+                      f"{result.cpu_s / len(result.solved):.2f} s / {result.solvers_built}")
     return table

@@ -86,7 +86,7 @@ def _effort_norm(values: np.ndarray):
     if finite.size == 0:
         return Normalize(0, 1)
     low, high = finite.min(), finite.max()
-    return LogNorm(low, high) if high > 30 * low else Normalize(low, high)
+    return LogNorm(low, high) if high > 4 * low else Normalize(low, high)  # the optimum's range shows too
 
 
 # ------------------------------------------------------------------------------------- one axis
@@ -109,7 +109,9 @@ def _lines(sweep, table: list[dict], axis: str):
         top.scatter(xs[bad], effort[bad], marker="x", color=colour, s=40, zorder=3, linewidths=1.5)
     top.scatter([], [], color="k", s=28, label="plan passed every check")
     top.scatter([], [], marker="x", color="k", s=40, label="plan failed a check")
-    if isinstance(_effort_norm(np.concatenate(efforts_all)), LogNorm):
+    finite = np.concatenate(efforts_all)
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    if finite.size and finite.max() > 30 * finite.min():
         top.set_yscale("log")
     top.set_ylabel("effort ∫Στ² dt (N²·m²·s)")
     top.grid(alpha=0.3)
@@ -177,7 +179,8 @@ def _maps(sweep, table: list[dict], ax_x: str, ax_y: str, others: list[str]):
                 top.pcolormesh(cells, cmap=OUTCOME_CMAP, norm=OUTCOME_NORM, edgecolors="white", linewidth=0.5)
                 bad_j, bad_i = np.nonzero(cells == 1)
                 if not annotate:
-                    bottom.scatter(bad_i + 0.5, bad_j + 0.5, marker="x", color="#d62728", s=30, linewidths=1.3)
+                    bottom.scatter(bad_i + 0.5, bad_j + 0.5, marker="x", color="#d62728", s=30, linewidths=1.3,
+                                   zorder=3)
             effort_image = bottom.pcolormesh(np.ma.masked_invalid(values), cmap=effort_cmap, norm=norm,
                                              edgecolors="white", linewidth=0.5)
             if annotate:
@@ -198,7 +201,7 @@ def _maps(sweep, table: list[dict], ax_x: str, ax_y: str, others: list[str]):
             ok = np.isfinite(effort)
             effort_image = bottom.scatter(px[ok], py[ok], c=effort[ok], cmap=effort_cmap, norm=norm, s=36)
             bad = code == 1
-            bottom.scatter(px[bad], py[bad], marker="x", color="#d62728", s=30, linewidths=1.3)
+            bottom.scatter(px[bad], py[bad], marker="x", color="#d62728", s=30, linewidths=1.3, zorder=3)
             for panel in (top, bottom):
                 panel.grid(alpha=0.3)
             bottom.sharex(top)
@@ -217,7 +220,11 @@ def _maps(sweep, table: list[dict], ax_x: str, ax_y: str, others: list[str]):
         fig.colorbar(share_image, cax=panels[0, 2], label=f"feasible share over {', '.join(others)}")
     else:
         panels[0, 2].axis("off")
-    fig.colorbar(effort_image, cax=panels[1, 2], label="effort ∫Στ² dt (N²·m²·s)")
+    bar = fig.colorbar(effort_image, cax=panels[1, 2], label="effort ∫Στ² dt (N²·m²·s)")
+    if isinstance(norm, LogNorm):  # a few plain numbers, not 6×10¹
+        bar.ax.minorticks_off()
+        bar.set_ticks(np.geomspace(norm.vmin, norm.vmax, 6), labels=[f"{v:.3g}" for v in
+                                                                     np.geomspace(norm.vmin, norm.vmax, 6)])
     if not share_map:
         handles = _legend_patches(codes)
         if codes & {2, 3, 4}:
