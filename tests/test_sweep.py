@@ -185,3 +185,13 @@ def test_variants_broadcast_per_joint_values_and_draw_reproducibly(tmp_path):
     assert all(len({w for c, w in zip(chunks, preferred) if structure_key(c[0].problem) == key}) == 1
                for key in {structure_key(v.problem) for v in variants})
     assert ResultStore(tmp_path).read("0" * 64) is None
+
+
+def test_pareto_on_the_cluster_gives_the_serial_points(client):
+    from hatopt.pareto import sweep as pareto_sweep
+    from hatopt.problem import load_problem
+
+    problem = load_problem(HAT)
+    problem = problem.model_copy(update={"transcription": problem.transcription.model_copy(update={"intervals": 12}),
+                                         "verify": problem.verify.model_copy(update={"rk4_step_s": 0.004})})
+    assert pareto_sweep(problem, points=2, client=client) == pareto_sweep(problem, points=2)

@@ -1,20 +1,13 @@
-# How heavy a hat, and how high a goal, can the 3R arm manage, and what does the optimum save?
-# 10 hat masses x 20 goal heights = 200 variants of hat_3r.yaml, each solved as `hatopt solve`
-# does (precheck, IK + quintic baseline, collocation optimum, both verified).
+# How heavy a hat, and how high a goal, can the 3R arm of hat_3r.yaml manage in 2 s, and how
+# much effort does the optimum save over the IK + quintic baseline?
+# 8 hat masses x 8 goal heights = 64 variants, each solved and verified as `hatopt solve` does
+# (the file's 50 intervals and default checks; ~1 s of CPU a variant).
 #
-#   hatopt sweep problems/sweeps/hat_mass_height.yaml              # 2 local worker processes
+#   hatopt sweep problems/sweeps/hat_mass_height.yaml                    # 2 local workers
 #   hatopt sweep problems/sweeps/hat_mass_height.yaml --scheduler tcp://HOST:8786
 #
-# The hat's mass enters the dynamics (the NLP's structure: one solver per mass, reused by a
-# worker for every height); the goal is an NLP parameter.
+# Writes results/sweeps/hat_mass_height/: sweep.csv, sweep_maps.png, variants/*.json.
 base: ../hat_3r.yaml
-set:
-  # A coarse mesh for a quick sweep (~1 s a variant). At 20 intervals the optimum's
-  # re-integration gap is about 4e-3 rad (the default gate, 1e-4, needs ~50 intervals), so the
-  # gate is loosened here to let the limits, not the mesh, decide feasibility; solve a chosen
-  # variant again at the default mesh before trusting its figures.
-  transcription.intervals: 20
-  verify.defect_tol: 1.0e-2
 axes:
-  hat.mass_kg: {from: 0.05, to: 0.5, count: 10}
-  goal.position_m[1]: {from: 0.40, to: 0.685, count: 20}
+  hat.mass_kg: {from: 0.1, to: 0.8, count: 8}
+  goal.position_m[1]: {from: 0.40, to: 0.68, count: 8}

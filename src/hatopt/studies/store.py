@@ -24,7 +24,7 @@ STATUSES = ("ok", "impossible", "invalid", "error")
 FINAL = ("ok", "impossible")  # a rerun skips these; "error" (a crash, a lost worker) is tried again
 PLANNERS = ("baseline", "collocation")
 PLANNER_COLUMNS = ("feasible", "effort", "duration_s", "peak_torque_ratio", "iterations", "solve_time_s",
-                   "violations")
+                   "violations", "first_violation")
 COLUMNS = ("variant", "hash", "status", *(f"{p}_{c}" for p in PLANNERS for c in PLANNER_COLUMNS),
            "collocation_solver_status", "error")
 
@@ -85,6 +85,7 @@ def row(variant: Variant, record: dict | None) -> dict:
             f"{name}_iterations": entry.get("iterations"),
             f"{name}_solve_time_s": entry.get("solve_time_s"),
             f"{name}_violations": len(entry["violations"]),
+            f"{name}_first_violation": entry["violations"][0] if entry["violations"] else "",
         })
         if name == "collocation":
             out["collocation_solver_status"] = entry.get("solver_status")
