@@ -279,7 +279,8 @@ def sweep_command(file, workers, scheduler, out_dir, chunk, group, plots, dry_ru
         err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
     except KeyboardInterrupt:
-        err.print(f"interrupted: every result received is in {out_dir}/variants/; run the same command to resume")
+        err.print(f"interrupted: every result received is in {out_dir}/variants/; run the same command to resume",
+                  soft_wrap=True)
         sys.exit(EXIT_INTERRUPTED)
     out.print(engine.summary_table(spec, result))
     out.print(f"wrote {out_dir}/sweep.csv, {len(result.files) - 1} more files and "

@@ -332,7 +332,7 @@ def _finish(sweep: Sweep, variants: list[Variant], store: ResultStore, result: S
 
         result.files += plot_sweep(sweep, table, result.out)
     summary = {
-        "sweep": sweep.name, "source": str(sweep.source), "design": sweep.design,
+        "sweep": sweep.name, "description": sweep.description, "source": str(sweep.source), "design": sweep.design,
         "axes": {axis.path: list(axis.values) if axis.values else [axis.low, axis.high] for axis in sweep.axes},
         "variants": result.variants, "invalid": result.invalid, "unique_problems": result.unique,
         "skipped_already_solved": result.skipped, "solved_now": len(result.solved),
