@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
+import os
+
+# one BLAS thread per process: on this 2-core machine OpenBLAS's spinning threads made small
+# matrix products 7x slower (docs/body-collision.md); set before numpy is imported
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import subprocess  # noqa: E402
 import sys
 from pathlib import Path
 
