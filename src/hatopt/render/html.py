@@ -22,7 +22,9 @@ import base64
 import html as html_escape
 import json
 import math
+import re
 import time
+import uuid
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -37,16 +39,33 @@ ROOT = "hatopt"
 FOV_DEG = 40.0  # the camera's vertical field of view (meshcat's 75 deg distorts a robot seen from 2 m)
 
 
+# meshcat names every geometry, material and object by uuid.uuid1() (the clock and the host)
+_UUID1 = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-1[0-9a-f]{3}-[0-9a-f]{4}-[0-9a-f]{12}$")
+
+
 class _Recorder:
-    """meshcat's ``window`` interface, keeping each command (msgpack bytes) instead of sending it to a server."""
+    """meshcat's ``window`` interface, keeping each command (msgpack bytes) instead of sending it to a server.
+
+    meshcat's uuids are renumbered in order of appearance, so that the same scene and plans
+    make the same page, byte for byte (a result folder solved again leaves git clean)."""
 
     def __init__(self):
         self.commands: list[bytes] = []
+        self._ids: dict[str, str] = {}
+
+    def _renumber(self, value):
+        if isinstance(value, dict):
+            return {k: self._renumber(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [self._renumber(v) for v in value]
+        if isinstance(value, str) and _UUID1.match(value):
+            return self._ids.setdefault(value, str(uuid.UUID(int=len(self._ids) + 1)))
+        return value
 
     def send(self, command):
         import umsgpack
 
-        self.commands.append(umsgpack.packb(command.lower()))
+        self.commands.append(umsgpack.packb(self._renumber(command.lower())))
 
 
 @dataclass
