@@ -28,13 +28,18 @@ def test_solve_feasible_problem_exits_0_and_writes_the_contract_files(tmp_path):
         entry = report["planners"][planner]
         for key in ("feasible", "violations", "duration_s", "effort", "peak_torque", "torque_limit",
                     "final_position_error_m", "final_orientation_error_rad", "resim_final_position_error_m",
-                    "min_clearance_m", "solve_time_s", "iterations", "solver_status"):
+                    "min_clearance_m", "iterations", "solver_status"):
             assert key in entry, (planner, key)
+        assert "solve_time_s" not in entry and "build_time_s" not in entry  # the machine's: timings.json
         header = (folder / f"trajectory_{planner}.csv").read_text().splitlines()[0]
         assert header == "t,q1,q2,q3,v1,v2,v3,a1,a2,a3,tau1,tau2,tau3"
     assert report["planners"]["collocation"]["feasible"] is True
-    assert "| collocation | yes |" in (folder / "report.md").read_text()
-    assert "collocation" in result.stdout
+    timings = json.loads((folder / "timings.json").read_text())["planners"]["collocation"]
+    assert timings["solve_time_s"] > 0 and timings["build_time_s"] > 0
+    markdown = (folder / "report.md").read_text()
+    assert "| collocation | yes |" in markdown and "solve time" not in markdown
+    assert {"problem.json", "plans.npz"} <= {p.name for p in folder.iterdir()}
+    assert "collocation" in result.stdout and f"{timings['solve_time_s']:.3f}" in result.stdout
 
 
 @pytest.mark.parametrize("name, old, new, fragment", [

@@ -18,26 +18,42 @@ from hatopt.pipeline import solve_problem
 from hatopt.problem import load_problem
 
 HAT = ROOT / "problems" / "hat_3r.yaml"
-TIMINGS = ("solve_time_s", "build_time_s")
-
-
-def _without_timings(report: dict) -> dict:
-    for entry in report["planners"].values():
-        for key in TIMINGS:
-            entry.pop(key, None)
-    return report
-
-
 def test_two_runs_give_identical_reports(tmp_path):
+    """Every file but timings.json is the same bytes (git status stays clean); the times are there."""
     problem = load_problem(HAT)
     first = solve_problem(problem, str(HAT), tmp_path / "a", plots=False)
     second = solve_problem(problem, str(HAT), tmp_path / "b", plots=False)
-    assert _without_timings(first.report) == _without_timings(second.report)
-    for name in ("trajectory_baseline.csv", "trajectory_collocation.csv", "report.md"):
+    assert first.report == second.report
+    names = {p.name for p in (tmp_path / "a" / "hat_3r").iterdir()}
+    assert names == {"report.json", "report.md", "problem.json", "plans.npz", "timings.json",
+                     "trajectory_baseline.csv", "trajectory_collocation.csv"}
+    for name in sorted(names - {"timings.json"}):
         a, b = (tmp_path / x / "hat_3r" / name for x in "ab")
-        if name == "report.md":  # the table carries the solve time
-            continue
         assert a.read_bytes() == b.read_bytes(), name
+    assert "solve_time_s" not in (tmp_path / "a" / "hat_3r" / "report.json").read_text()
+    for outcome in (first, second):
+        assert outcome.timings["planners"]["collocation"]["solve_time_s"] > 0
+
+
+def test_a_folder_holding_another_files_results_is_refused(tmp_path):
+    """OUT/NAME/ made from another file (same name:) is refused before solving: one line, exit 2,
+    nothing written; the same file again, through another path to it, is not refused."""
+    from conftest import run_cli
+
+    copy = tmp_path / "other.yaml"  # name: hat_3r inside, so it would land in OUT/hat_3r/
+    copy.write_text(HAT.read_text())
+    out = tmp_path / "out"
+    assert run_cli("solve", HAT, "--out", out, "--no-plots").returncode == 0
+    before = {p.name: p.read_bytes() for p in (out / "hat_3r").iterdir()}
+    result = run_cli("solve", copy, "--out", out, "--no-plots")
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "holds the results of" in lines[0] and "--out" in lines[0] and "name:" in lines[0], \
+        result.stderr
+    assert str(HAT) in lines[0] and str(copy) in lines[0]
+    assert {p.name: p.read_bytes() for p in (out / "hat_3r").iterdir()} == before
+    relative = run_cli("solve", "problems/hat_3r.yaml", "--out", out, "--no-plots", cwd=ROOT)
+    assert relative.returncode == 0, relative.stderr
 
 
 def test_a_failure_while_writing_leaves_the_previous_results_intact(tmp_path, monkeypatch):
@@ -46,7 +62,7 @@ def test_a_failure_while_writing_leaves_the_previous_results_intact(tmp_path, mo
     folder = tmp_path / "hat_3r"
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
 
-    def broken_markdown(report):  # the last text of the set fails after the others were made
+    def broken_markdown(report, *args):  # the last text of the set fails after the others were made
         raise OSError("disk full (simulated)")
 
     monkeypatch.setattr(report_module, "markdown", broken_markdown)
@@ -58,14 +74,15 @@ def test_a_failure_while_writing_leaves_the_previous_results_intact(tmp_path, mo
 
 
 def test_ctrl_c_during_a_solve_exits_130_and_writes_nothing(tmp_path):
-    """SIGINT once Ipopt is iterating (not after a guessed sleep): HATOPT_PROGRESS_LINES=1 makes
-    the CLI print a line per stage and iteration on stderr; the signal goes on the first
-    iteration's line. The head problem takes ~150 iterations, so the solve is still running
-    (had it finished, the exit code would be 0 or 1, not 130)."""
+    """SIGINT once Ipopt is iterating (not after a guessed sleep): with stderr a pipe, the CLI
+    prints a plain timestamped line per stage and iteration there (the default when stderr is
+    not a terminal); the signal goes on the first iteration's line. The head problem takes
+    ~150 iterations, so the solve is still running (had it finished, the exit code would be
+    0 or 1, not 130)."""
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "hatopt", "solve", str(ROOT / "problems" / "hat_3r_head.yaml"),
                                 "--out", str(out), "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env={**os.environ, "HATOPT_PROGRESS_LINES": "1"})
+                               text=True, env={k: v for k, v in os.environ.items() if k != "HATOPT_PROGRESS_LINES"})
     lines: list[str] = []
     iterating = threading.Event()
 

@@ -45,7 +45,7 @@ def test_plot_solution_writes_valid_images(setup, tmp_path):
     task, model, plan, trajectories = setup
     plt.close("all")
     files = plots.plot_solution(task, tmp_path, trajectories, plan.ik_solutions)
-    assert [f.name for f in files] == [*PNGS, "animation.gif"]
+    assert [f.name for f in files] == [*PNGS, "animation.gif", "animation.html"]
     for name in PNGS:
         path = tmp_path / name
         assert path.is_file() and path.stat().st_size > 20_000, name
@@ -60,6 +60,8 @@ def test_plot_solution_writes_valid_images(setup, tmp_path):
     assert 0 < gif.stat().st_size < 2_000_000
     with Image.open(gif) as im:
         assert im.format == "GIF" and getattr(im, "n_frames", 1) > 10
+    page = (tmp_path / "animation.html").read_text()
+    assert "MeshCat" in page and '"baseline"' in page and '"collocation"' in page  # one page, both plans
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")], "temporary files left behind"
     assert plt.get_fignums() == [], "figures left open"
 

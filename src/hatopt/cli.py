@@ -1,8 +1,13 @@
-"""The ``hatopt`` command line: solve, compare, pareto, workspace, validate, eom, bench.
+"""The ``hatopt`` command line: solve, compare, export, view, pareto, workspace, validate, eom, bench.
 
 Exit codes: 0 solved and feasible; 1 solved but not feasible,
-the goal impossible, or the solver failed (the report still says why); 2 bad input.
-Errors are one line on stderr, never a traceback.
+the goal impossible, or the solver failed (the report still says why); 2 bad input;
+130 interrupted (Ctrl-C). Errors are one line on stderr, never a traceback.
+
+Progress (each stage, each solver iteration) shows as a live status line on a terminal and as
+plain timestamped lines on stderr otherwise (pipes, CI logs); ``HATOPT_PROGRESS_LINES=1`` forces
+the lines on a terminal too, ``=0`` turns them off. They start once the problem has loaded, so a
+bad file still gets exactly one line.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from hatopt.planners.ik import JointLimitError, UnreachableGoalError
 from hatopt.planners.backends import BACKENDS
 from hatopt.problem import FixedDuration, ProblemError, load_problem
 from hatopt.pareto import DEFAULT_FACTOR, DEFAULT_POINTS
-from hatopt.outputs.report import duration_text, peak_torque_ratio
+from hatopt.outputs.report import OutputCollision, check_destination, duration_text, mesh_intervals, peak_torque_ratio
 
 DEFAULT_OUT = Path("results")
 EXIT_FEASIBLE, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
@@ -34,16 +39,57 @@ MAX_VIOLATIONS_SHOWN = 5  # per planner on the terminal; report.md lists them al
 # markup off: messages carry user text (file names, keys) that may contain [brackets]
 err = Console(stderr=True, highlight=False, markup=False)
 out = Console(highlight=False, markup=False)
-if not out.is_terminal:
-    out.width = 120  # pipes and CI logs: keep the summary table unwrapped
+if not out.is_terminal and "COLUMNS" not in os.environ:
+    out.width = 120  # pipes and CI logs: keep long violation lines unwrapped (the table fits 80)
 
 
-def _progress(text: str) -> None:
-    """With HATOPT_PROGRESS_LINES=1, also print each stage and solver iteration as a plain
-    timestamped line on stderr ("12:00:01 hat_3r: Ipopt iteration 1"), for scripts and tests
-    that read a pipe, where the live status shows nothing. Off by default: errors stay one line."""
-    if os.environ.get("HATOPT_PROGRESS_LINES") == "1":
-        print(f"{time.strftime('%H:%M:%S')} {text}", file=sys.stderr, flush=True)
+def _progress_lines() -> bool:
+    """Plain progress lines on stderr: forced by HATOPT_PROGRESS_LINES=1 (=0: never), else
+    whenever stderr is not a terminal, where the live status shows nothing."""
+    flag = os.environ.get("HATOPT_PROGRESS_LINES")
+    if flag in ("0", "1"):
+        return flag == "1"
+    return not err.is_terminal
+
+
+class _Progress:
+    """A problem's stages and solver iterations: the live status on a terminal, and timestamped
+    lines ("12:00:01 hat_3r: Ipopt iteration 1") on stderr when :func:`_progress_lines`."""
+
+    def __init__(self, name: str, solver_label: str):
+        self.name, self.label, self.lines = name, solver_label, _progress_lines()
+        self.round, self.last = 1, 0
+        self._status = None
+
+    def __enter__(self):
+        self._context = err.status(f"{self.name}: starting…")
+        self._status = self._context.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self._context.__exit__(*exc)
+
+    def stage(self, text: str) -> None:
+        if self._status is not None:
+            self._status.update(f"{self.name}: {text}…")
+        if self.lines:
+            err.print(f"{time.strftime('%H:%M:%S')} {self.name}: {text}", soft_wrap=True)
+
+    def iteration(self, k: int) -> None:
+        if k <= self.last:  # the count starts again: the next mesh refinement round
+            self.round += 1
+        self.last = k
+        self.stage(f"{self.label} iteration {k}" + (f" (mesh round {self.round})" if self.round > 1 else ""))
+
+
+def _error(text: str) -> None:
+    """One error line on stderr."""
+    err.print(f"[bold red]error:[/] {escape(text)}", markup=True, soft_wrap=True)
+
+
+def _refuse_collision(exc: OutputCollision, path) -> None:
+    _error(f"{exc.folder}/ holds the results of {exc.previous}, not of {path}; nothing written: "
+           f"write elsewhere with --out DIR, or give the problem another name (name: in {path})")
 
 
 def _load(path: str, backend: str | None = None, compile: bool | None = None):
@@ -62,39 +108,43 @@ def _load(path: str, backend: str | None = None, compile: bool | None = None):
     return problem.model_copy(update={"solver": problem.solver.model_copy(update=update)}) if update else problem
 
 
-def _summary(report: dict) -> Table:
-    table = Table(title=f"{report['problem']}: {duration_text(report)}, "
-                        f"{report['transcription']['intervals']} intervals")
-    for column in ("planner", "feasible", "effort N²m²s", "|τ|/limit", "solve s", "iter", "violations"):
+def _summary(report: dict, timings: dict | None = None) -> Table:
+    """The terminal's table (at most 80 columns); the solve time comes from the run, not the report."""
+    times = (timings or {}).get("planners", {})
+    table = Table(title=f"{report['problem']}: {duration_text(report)}, {mesh_intervals(report)} intervals")
+    for column in ("planner", "feasible", "effort N²m²s", "|τ|/limit", "solve s", "iter", "viol."):
         table.add_column(column, justify="right" if column not in ("planner", "feasible") else "left", no_wrap=True)
     for name, p in report["planners"].items():
         ratio = peak_torque_ratio(p)
+        solve_time = times.get(name, {}).get("solve_time_s")
         table.add_row(
             name, Text("yes", "green") if p["feasible"] else Text("no", "red"), f"{p['effort']:.4g}", f"{ratio:.2f}",
-            "—" if p.get("solve_time_s") is None else f"{p['solve_time_s']:.3f}",
+            "—" if solve_time is None else f"{solve_time:.3f}",
             "—" if p.get("iterations") is None else str(p["iterations"]), str(len(p["violations"])),
         )
     return table
 
 
 def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None) -> tuple[int, dict | None]:
-    """Solve one problem file with a live iteration count; return (exit code, report)."""
+    """Solve one problem file with live progress; return (exit code, report)."""
     from hatopt.pipeline import solve_problem
     from hatopt.planners.backends import SolverOptionError
 
     problem = _load(path, backend, compile)
-    solver_name = BACKENDS[problem.solver.backend].label
-    building = "building the NLP" + (" (and compiling it, once per problem: about a minute)" if problem.solver.compile else "")
-    _progress(f"{problem.name}: {building}")
-    with err.status(f"{problem.name}: {building}…") as status:
-        def on_iteration(k: int) -> None:
-            status.update(f"{problem.name}: {solver_name} iteration {k}")
-            _progress(f"{problem.name}: {solver_name} iteration {k}")
-
+    try:  # before any progress line: a refusal is one line
+        check_destination(out_dir / problem.name, path)
+    except OutputCollision as exc:
+        _refuse_collision(exc, path)
+        return EXIT_BAD_INPUT, None
+    with _Progress(problem.name, BACKENDS[problem.solver.backend].label) as progress:
         try:
-            outcome = solve_problem(problem, path, out_dir, on_iteration=on_iteration, plots=plots)
+            outcome = solve_problem(problem, path, out_dir, on_iteration=progress.iteration, plots=plots,
+                                    on_stage=progress.stage)
         except SolverOptionError as exc:
             err.print(f"[bold red]error:[/] {escape(f'{path}: {exc}')}", markup=True, soft_wrap=True)
+            return EXIT_BAD_INPUT, None
+        except OutputCollision as exc:
+            _refuse_collision(exc, path)
             return EXIT_BAD_INPUT, None
     if outcome.report.get("impossible"):
         for reason in outcome.report["reasons"]:
@@ -110,7 +160,7 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     compiled = outcome.report["planners"]["collocation"].get("compiled_code")
     if compiled and compiled.get("note"):
         err.print(f"note: {compiled['note']}", soft_wrap=True)
-    out.print(_summary(outcome.report))
+    out.print(_summary(outcome.report, outcome.timings))
     out.print(f"wrote {len(outcome.files)} files to {outcome.folder}/")
     return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
 
@@ -184,6 +234,66 @@ def compare(files, out_dir, plots, backend, compile_):
     target = write_text(Path(out_dir) / "comparison.md", comparison_markdown(reports))
     out.print(f"wrote {target}")
     sys.exit(max(codes))
+
+
+@main.command("export")
+@click.argument("result_dir")
+@click.option("--planner", type=click.Choice(["collocation", "baseline"]), default="collocation", show_default=True,
+              help="Which plan: the optimiser's or the IK + quintic baseline.")
+@click.option("--rate", "rate", required=True, metavar="HZ", help="Samples a second; the last sample is at the end.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True,
+              help="csv: a column per joint and quantity, units in the header; json: a ROS JointTrajectory.")
+@click.option("--out", "out_file", default=None, metavar="FILE",
+              help="Where to write ('-': standard output). Default: RESULT_DIR/export_PLANNER_RATEHz.FORMAT.")
+def export_command(result_dir, planner, rate, fmt, out_file):
+    """Sample a solved plan on a uniform time grid for a controller: q, v, a and torque per joint."""
+    from hatopt.outputs.export import ResultsError, export
+
+    try:
+        target, text, samples = export(result_dir, planner, rate, fmt, out_file)
+    except (ResultsError, ValueError) as exc:
+        _error(str(exc))
+        sys.exit(EXIT_BAD_INPUT)
+    if target is None:
+        sys.stdout.write(text)
+        return
+    out.print(f"wrote {target}: {samples} samples of the {planner} plan at {float(rate):g} Hz", soft_wrap=True)
+
+
+@main.command()
+@click.argument("result_dir")
+@click.option("--port", default=8000, show_default=True, type=click.IntRange(0, 65535),
+              help="Port on 127.0.0.1 (0: any free one).")
+def view(result_dir, port):
+    """Serve RESULT_DIR on 127.0.0.1 and print the address of its animation.html (Ctrl-C stops)."""
+    import functools
+    import http.server
+
+    folder = Path(result_dir)
+    if not folder.is_dir():
+        _error(f"{folder}: no such result folder")
+        sys.exit(EXIT_BAD_INPUT)
+    if not (folder / "animation.html").is_file():
+        _error(f"{folder}: has no animation.html (solve the problem with plots: hatopt solve FILE)")
+        sys.exit(EXIT_BAD_INPUT)
+
+    class QuietHandler(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, format, *args):  # noqa: A002 - the base class's name
+            pass
+
+    try:
+        server = http.server.ThreadingHTTPServer(("127.0.0.1", port),
+                                                 functools.partial(QuietHandler, directory=str(folder)))
+    except OSError as exc:
+        _error(f"cannot serve on 127.0.0.1:{port}: {exc.strerror or exc}; choose another --port")
+        sys.exit(EXIT_BAD_INPUT)
+    with server:
+        print(f"http://127.0.0.1:{server.server_address[1]}/animation.html", flush=True)
+        err.print(f"serving {folder}/ (Ctrl-C stops)", soft_wrap=True)
+        try:
+            server.serve_forever()
+        except KeyboardInterrupt:
+            sys.exit(EXIT_INTERRUPTED)
 
 
 @main.command()

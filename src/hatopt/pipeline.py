@@ -3,18 +3,21 @@
 problem → precheck → model → baseline (IK + quintic) → collocation (warm-started from the
 baseline; optionally refined, collision-free, minimum-time) → verify each (Pinocchio, and coal
 for the clearance) → ``results/NAME/`` (report.json, report.md, CSVs, PNGs).
+
+:func:`plan` is the planning and checking; :func:`hatopt.api.solve` wraps it (with the report),
+and :func:`solve_problem`, the command line's path, is ``solve`` then ``Result.save``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import contextlib
+import contextvars
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from hatopt.checks.diagnose import ImpossibleProblem, precheck
+from hatopt.checks import verify as _checks
 from hatopt.checks.geometry import clearance_function
-from hatopt.checks.verify import SolverOutcome, Verdict, verify
-from hatopt.outputs.plots import plot_solution
-from hatopt.outputs.report import build_report, planner_entry, write_results
+from hatopt.checks.verify import SolverOutcome, Verdict
 from hatopt.planners.backends import BACKENDS
 from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
@@ -28,12 +31,42 @@ from hatopt.task import Task, resolve
 # the dip between nodes it has to cover: docs/measurements.md.
 CLEARANCE_GUARD_M = 2e-3
 
+# the progress callback of the solve running in this context (see stages): told each stage in words
+_on_stage: contextvars.ContextVar = contextvars.ContextVar("hatopt_on_stage", default=None)
+
+
+@contextlib.contextmanager
+def stages(on_stage):
+    """Within the block, the pipeline tells ``on_stage(text)`` the stage it enters (verifying ...)."""
+    token = _on_stage.set(on_stage)
+    try:
+        yield
+    finally:
+        _on_stage.reset(token)
+
+
+def stage(text: str) -> None:
+    """Tell the progress callback set by :func:`stages`, if any, that ``text`` begins."""
+    callback = _on_stage.get()
+    if callback is not None:
+        callback(text)
+
+
+def verify(task: Task, trajectory, solver: SolverOutcome | None = None) -> Verdict:
+    """:func:`hatopt.checks.verify.verify`, announced as a stage ("verifying the baseline plan")."""
+    stage(f"verifying the {getattr(trajectory, 'planner', 'new')} plan")
+    return _checks.verify(task, trajectory, solver)
+
 
 @dataclass
 class Outcome:
+    """What :func:`solve_problem` did: the report, where it went, the files, the run's timings."""
+
     report: dict
     folder: Path
     files: list[Path]
+    timings: dict = field(default_factory=dict)
+    result: object = None  # the hatopt.api.Result
 
     @property
     def feasible(self) -> bool:
@@ -107,35 +140,19 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True) -> Pl
     return Plans(task, baseline, result, baseline_verdict, verdict, extra)
 
 
-def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True) -> Outcome:
-    """Plan ``problem`` with both planners, verify both, write everything to ``out_dir/NAME``."""
-    task = resolve(problem)
+def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True,
+                  on_stage=None) -> Outcome:
+    """Plan ``problem`` with both planners, verify both, write everything to ``out_dir/NAME``:
+    :func:`hatopt.api.solve`, then :meth:`~hatopt.api.Result.save`. Refuses (OutputCollision,
+    before solving, nothing written) a folder holding the results of another source file."""
+    from hatopt.api import solve
+    from hatopt.outputs.report import check_destination
+
     folder = Path(out_dir) / problem.name
-    try:
-        goal = precheck(task)
-    except ImpossibleProblem as exc:
-        report = build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons})
-        return Outcome(report, folder, write_results(folder, report, {}))
-    plans = plan(task, goal, on_iteration)
-    result = plans.result
-    planners = {
-        "baseline": planner_entry(plans.baseline_verdict, {
-            "solve_time_s": None, "iterations": None, "solver_status": "closed form",
-            "ik_branch": plans.baseline.goal_solution.branch,
-        }),
-        "collocation": planner_entry(plans.verdict, {
-            "solve_time_s": result.solve_time_s, "build_time_s": result.build_time_s,
-            "iterations": result.iterations, "solver_status": result.status,
-            "solver_backend": result.backend,
-            **({"compiled_code": result.compiled} if result.compiled is not None else {}),
-        }),
-    }
-    report = build_report(problem, source, planners, plans.extra)
-    trajectories = {"baseline": plans.baseline.trajectory, "collocation": result.trajectory}
-    files = write_results(folder, report, trajectories)
-    if plots:
-        files += plot_solution(task, folder, trajectories, plans.baseline.ik_solutions)
-    return Outcome(report, folder, files)
+    check_destination(folder, source)
+    result = solve(problem, on_iteration, source=source, on_stage=on_stage)
+    files = result.save(folder, plots=plots, on_stage=on_stage)
+    return Outcome(result.report, folder, files, result.timings, result)
 
 
 def minimum_time_summary(result, shortest_quintic: float | None) -> dict:

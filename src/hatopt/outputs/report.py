@@ -4,6 +4,11 @@ The JSON holds one object per planner under ``"planners"`` with the verifier's f
 and the solver's record; the Markdown is the same table a
 student can paste; each ``trajectory_PLANNER.csv`` has the header
 ``t,q1..qn,v1..vn,a1..an,tau1..taun`` and enough rows to redraw every plot.
+
+Nothing in report.json or report.md depends on the machine or the run: the solve and build
+times (and the compiled library's path) go to ``timings.json`` beside them, which git ignores,
+so solving a shipped problem again leaves the committed reports as they were. The folder also
+gets ``problem.json`` and ``plans.npz``, from which both plans are rebuilt (``outputs.export``).
 """
 
 from __future__ import annotations
@@ -15,10 +20,72 @@ from pathlib import Path
 import numpy as np
 
 from hatopt import __version__
-from hatopt.outputs.files import write_text
+from hatopt.outputs.files import write_bytes, write_text
 from hatopt.trajectory import Trajectory
 
 CSV_SAMPLES_PER_INTERVAL = 10
+TIMINGS_FILE = "timings.json"
+# a planner record's keys that depend on the machine or the run: they go to timings.json
+TIMING_KEYS = ("solve_time_s", "build_time_s")
+
+
+class OutputCollision(ValueError):
+    """The result folder holds the results of another problem file; nothing was written."""
+
+    def __init__(self, folder: Path, previous: str, source: str):
+        self.folder, self.previous, self.source = Path(folder), previous, source
+        super().__init__(f"{self.folder}/ holds the results of {previous}, not of {source}; nothing written: "
+                         f"save elsewhere or give the problem another name (name: in the file)")
+
+
+def _candidates(source: str, folder: Path) -> set[Path]:
+    """Where a report's ``source`` may be: as written, from here and from the folder above the
+    results folder (a report written from the project's root says ``problems/NAME.yaml``)."""
+    path = Path(source)
+    if path.is_absolute():
+        return {path.resolve()}
+    return {(Path.cwd() / path).resolve(), (Path(folder).resolve().parent.parent / path).resolve()}
+
+
+def check_destination(folder: str | Path, source: str) -> None:
+    """Raise :class:`OutputCollision` when ``folder`` holds a report.json made from another source
+    file than ``source`` (paths compared resolved); a folder without one is free."""
+    folder = Path(folder)
+    try:
+        previous = json.loads((folder / "report.json").read_text(encoding="utf-8")).get("source")
+    except (FileNotFoundError, NotADirectoryError):
+        return
+    except (OSError, ValueError, AttributeError):
+        previous = "an unreadable report.json"
+    if not isinstance(previous, str):
+        previous = "an unknown source"
+    if Path(source).resolve() in _candidates(previous, folder):
+        return
+    raise OutputCollision(folder, previous, source)
+
+
+def split_timings(solver: dict) -> tuple[dict, dict]:
+    """A planner's solver record without what depends on the machine or the run, and that part."""
+    kept = {k: v for k, v in solver.items() if k not in TIMING_KEYS}
+    timings = {k: solver[k] for k in TIMING_KEYS if solver.get(k) is not None}
+    compiled = solver.get("compiled_code")
+    if compiled is not None:  # the library's path is the machine's; whether it was compiled now, the run's
+        kept["compiled_code"] = {"used": compiled.get("library") is not None,
+                                 **({"note": compiled["note"]} if compiled.get("note") else {})}
+        timings["compiled_code"] = compiled
+    return kept, timings
+
+
+def mesh_intervals(report: dict) -> int:
+    """The intervals of the mesh the optimiser's plan is on: the last refinement round's, else the file's."""
+    rounds = report.get("refinement", {}).get("rounds") or []
+    return int(rounds[-1]["intervals"]) if rounds else int(report["transcription"]["intervals"])
+
+
+def mesh_text(report: dict) -> str:
+    """The mesh in words: "50 intervals", or "83 intervals (refined from 20)"."""
+    used, given = mesh_intervals(report), report["transcription"]["intervals"]
+    return f"{used} intervals" + (f" (refined from {given})" if used != given else "")
 
 
 def planner_entry(verdict, solver: dict) -> dict:
@@ -77,26 +144,33 @@ def _fmt(value, spec: str) -> str:
     return "—" if value is None else format(value, spec)
 
 
-def markdown(report: dict) -> str:
-    """The report as a Markdown page: one row per planner, then the violations."""
+FIGURE_TITLES = {"workspace.png": "valid workspace", "joints.png": "joint angles and velocities",
+                 "torques.png": "torques against their limits", "snapshots.png": "snapshots of both plans",
+                 "path3d.png": "the gripper's path in 3-D", "animation.gif": "animation"}
+
+
+def markdown(report: dict, figures=()) -> str:
+    """The report as a Markdown page: one row per planner, then the violations, then ``figures``
+    (file names in the same folder) embedded."""
     lines = [
         f"# {report['problem']}",
         "",
         report["description"] or "",
         "",
         f"Source: `{report['source']}` · duration {duration_text(report)} · "
-        f"{report['transcription']['method']}, {report['transcription']['intervals']} intervals · "
+        f"{report['transcription']['method']}, {mesh_text(report)} · "
         f"hatopt {report['hatopt_version']}",
         "",
-        "| planner | feasible | effort ∫Στ² dt (N²·m²·s) | peak torque (N·m) | torque limit (N·m) | duration (s) "
-        "| solve time (s) | iterations | final pose error (m / rad) | max interval defect (rad, rad/s) "
+        "| planner | feasible | effort ∫Στ² dt (N²·m²·s) | peak torque (N·m) | torque limit (N·m) "
+        "| peak velocity (rad/s) | duration (s) "
+        "| iterations | final pose error (m / rad) | max interval defect (rad, rad/s) "
         "| open-loop drift (m) | min clearance (mm) | solver status |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, p in report["planners"].items():
         lines.append(
             f"| {name} | {'yes' if p['feasible'] else '**no**'} | {p['effort']:.4g} | {_fmt_list(p['peak_torque'])} "
-            f"| {_fmt_list(p['torque_limit'])} | {p['duration_s']:g} | {_fmt(p.get('solve_time_s'), '.3f')} "
+            f"| {_fmt_list(p['torque_limit'])} | {_fmt_list(p['peak_velocity'])} | {p['duration_s']:g} "
             f"| {_fmt(p.get('iterations'), 'd')} | {p['final_position_error_m']:.1e} / {p['final_orientation_error_rad']:.1e} "
             f"| {p['max_interval_defect_q_rad']:.1e}, {p['max_interval_defect_v_rad_s']:.1e} "
             f"| {p['resim_final_position_error_m']:.2g} "
@@ -128,6 +202,12 @@ def markdown(report: dict) -> str:
     for note in report.get("notes", []):
         lines.append(f"> {note}")
         lines.append("")
+    for name in figures:
+        if name.endswith(".html"):
+            lines += [f"[{name}]({name}): both plans animated in a browser (opens from disk; "
+                      f"or `hatopt view` on this folder)", ""]
+        else:
+            lines += [f"![{FIGURE_TITLES.get(name, Path(name).stem)}]({name})", ""]
     lines.append(
         "Open-loop drift: the gripper's distance from the goal when the plan's torques are replayed "
         "from the start without feedback; an arm ending near upright drifts for any plan, so it is "
@@ -136,16 +216,29 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_results(folder: Path, report: dict, trajectories: dict[str, Trajectory]) -> list[Path]:
-    """Write report.json, report.md and one CSV per planner into ``folder``.
+def write_results(folder: Path, report: dict, trajectories: dict[str, Trajectory], problem=None,
+                  figures=()) -> list[Path]:
+    """Write report.json, report.md, one CSV per planner, and (given the problem) problem.json and
+    plans.npz into ``folder``; report.md embeds ``figures``.
 
-    Every text is made before any file is touched, and each file is then renamed into place:
+    Every file is made before any is touched, and each is then renamed into place:
     a failure while preparing the results leaves the previous ones exactly as they were.
     """
+    from hatopt.outputs.export import PLANS_FILE, PROBLEM_FILE, plans_archive, problem_json
+
     texts = {f"trajectory_{name}.csv": trajectory_csv(trajectory) for name, trajectory in trajectories.items()}
+    if problem is not None:
+        texts[PROBLEM_FILE] = problem_json(problem)
+    blobs = {PLANS_FILE: plans_archive(trajectories)} if trajectories else {}
     texts["report.json"] = json.dumps(report, indent=2, default=_jsonable) + "\n"
-    texts["report.md"] = markdown(report)
-    return [write_text(folder / name, text) for name, text in texts.items()]
+    texts["report.md"] = markdown(report, figures)
+    return ([write_bytes(folder / name, data) for name, data in blobs.items()]
+            + [write_text(folder / name, text) for name, text in texts.items()])
+
+
+def write_timings(folder: Path, timings: dict) -> Path:
+    """``timings.json``: the run's times (solve, build, figures), kept out of the reports."""
+    return write_text(Path(folder) / TIMINGS_FILE, json.dumps(timings, indent=2, default=_jsonable) + "\n")
 
 
 def _jsonable(value):
@@ -157,12 +250,13 @@ def _jsonable(value):
 
 
 def comparison_markdown(reports: list[dict]) -> str:
-    """``results/comparison.md``: every planner of every problem in one table."""
+    """``results/comparison.md``: every planner of every problem in one table (no times: they are
+    the machine's, in each folder's timings.json)."""
     lines = [
         "# Comparison across problems and planners",
         "",
         "| problem | planner | feasible | effort (N²·m²·s) | peak torque / limit (max over joints) | duration (s) "
-        "| solve time (s) | iterations | violations |",
+        "| intervals | iterations | violations |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for report in reports:
@@ -173,7 +267,7 @@ def comparison_markdown(reports: list[dict]) -> str:
             ratio = peak_torque_ratio(p)
             lines.append(
                 f"| {report['problem']} | {name} | {'yes' if p['feasible'] else '**no**'} | {p['effort']:.4g} "
-                f"| {ratio:.2f} | {p['duration_s']:g} | {_fmt(p.get('solve_time_s'), '.3f')} "
+                f"| {ratio:.2f} | {p['duration_s']:g} | {mesh_intervals(report)} "
                 f"| {_fmt(p.get('iterations'), 'd')} | {len(p['violations'])} |"
             )
     return "\n".join(lines) + "\n"
