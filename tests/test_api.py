@@ -106,3 +106,21 @@ def test_import_hatopt_stays_light():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
+
+
+def test_report_md_embeds_the_figures_and_names_the_mesh_used(solved):
+    from hatopt.outputs.report import markdown
+
+    report = {**solved.report, "refinement": {"converged": True, "tolerance": 1e-5, "rounds": [
+        {"round": 1, "intervals": 20, "max_estimate": 1e-3, "solver_status": "Solve_Succeeded", "iterations": 20},
+        {"round": 2, "intervals": 37, "max_estimate": 8e-6, "solver_status": "Solve_Succeeded", "iterations": 9}]}}
+    text = markdown(report, ["joints.png", "animation.gif", "animation.html"])
+    assert "hermite-simpson, 37 intervals (refined from 20)" in text
+    assert "![joint angles and velocities](joints.png)" in text and "![animation](animation.gif)" in text
+    assert "[animation.html](animation.html)" in text
+    header = next(line for line in text.splitlines() if line.startswith("| planner |"))
+    column = header.split(" | ").index("peak velocity (rad/s)")
+    row = next(line for line in text.splitlines() if line.startswith("| collocation |"))
+    peaks = solved.optimum.verdict.peak_velocity
+    assert row.split(" | ")[column] == ", ".join(f"{v:.3g}" for v in peaks)
+    assert "solve time" not in text

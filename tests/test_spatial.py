@@ -63,7 +63,8 @@ def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
     result = run_cli("solve", TALOS, "--out", tmp_path)
     assert result.returncode == 0, result.stderr  # the optimum is feasible (the baseline is not)
     folder = tmp_path / "talos_hat"
-    assert sorted(p.name for p in folder.glob("*.png")) == ["joints.png", "path3d.png", "torques.png"]
+    assert sorted(p.name for p in folder.glob("*.png")) == ["joints.png", "path3d.png", "snapshots.png", "torques.png"]
+    assert (folder / "animation.gif").stat().st_size > 50_000 and (folder / "animation.html").stat().st_size > 1e6
     report = json.loads((folder / "report.json").read_text())
     assert report["goal"]["rpy_deg"] == [-90.0, 0.0, -56.0]
     assert report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]

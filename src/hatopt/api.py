@@ -128,7 +128,8 @@ class Result:
     def _notes(self) -> dict[str, str]:
         notes = {}
         for name, entry in self.report.get("planners", {}).items():
-            words = "feasible" if entry["feasible"] else f"NOT feasible ({len(entry['violations'])} violations)"
+            count = len(entry["violations"])
+            words = "feasible" if entry["feasible"] else f"NOT feasible ({count} violation{'' if count == 1 else 's'})"
             notes[name] = f"{entry['duration_s']:.3g} s, effort {entry['effort']:.4g} N²m²s, {words}"
         return notes
 

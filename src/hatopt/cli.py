@@ -52,14 +52,26 @@ def _progress_lines() -> bool:
     return not err.is_terminal
 
 
+def _progress_line(text: str) -> None:
+    """One timestamped progress line on stderr, when :func:`_progress_lines` says so."""
+    if _progress_lines():
+        err.print(f"{time.strftime('%H:%M:%S')} {text}", soft_wrap=True)
+
+
 class _Progress:
     """A problem's stages and solver iterations: the live status on a terminal, and timestamped
-    lines ("12:00:01 hat_3r: Ipopt iteration 1") on stderr when :func:`_progress_lines`."""
+    lines ("12:00:01 hat_3r: Ipopt iteration 1") on stderr when :func:`_progress_lines`.
+
+    The lines begin once the input is known to be good: the solver checks its options (the
+    file's solver.ipopt / solver.fatrop) only when it starts, so the first lines (building the
+    NLP) are held, with their times, until the first iteration or the next stage; a refused
+    option is then still the one line on stderr."""
 
     def __init__(self, name: str, solver_label: str):
         self.name, self.label, self.lines = name, solver_label, _progress_lines()
         self.round, self.last = 1, 0
         self._status = None
+        self._held: list[str] | None = []  # None once the lines flow
 
     def __enter__(self):
         self._context = err.status(f"{self.name}: starting…")
@@ -67,13 +79,33 @@ class _Progress:
         return self
 
     def __exit__(self, *exc):
+        self._flush()
         return self._context.__exit__(*exc)
 
-    def stage(self, text: str) -> None:
+    def _flush(self) -> None:
+        for line in self._held or []:
+            err.print(line, soft_wrap=True)
+        self._held = None
+
+    def discard(self) -> None:
+        """Forget the held lines (the input was refused: its error is the only line)."""
+        self._held = None if self._held is None else []
+
+    def stage(self, text: str, hold: bool = False) -> None:
         if self._status is not None:
             self._status.update(f"{self.name}: {text}…")
-        if self.lines:
-            err.print(f"{time.strftime('%H:%M:%S')} {self.name}: {text}", soft_wrap=True)
+        if not self.lines:
+            return
+        line = f"{time.strftime('%H:%M:%S')} {self.name}: {text}"
+        if hold and self._held is not None:
+            self._held.append(line)
+            return
+        self._flush()
+        err.print(line, soft_wrap=True)
+
+    def building(self, text: str) -> None:
+        """A stage before the solver has accepted its options (see the class)."""
+        self.stage(text, hold=self.last == 0)
 
     def iteration(self, k: int) -> None:
         if k <= self.last:  # the count starts again: the next mesh refinement round
@@ -139,8 +171,9 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     with _Progress(problem.name, BACKENDS[problem.solver.backend].label) as progress:
         try:
             outcome = solve_problem(problem, path, out_dir, on_iteration=progress.iteration, plots=plots,
-                                    on_stage=progress.stage)
+                                    on_stage=progress.building)
         except SolverOptionError as exc:
+            progress.discard()
             err.print(f"[bold red]error:[/] {escape(f'{path}: {exc}')}", markup=True, soft_wrap=True)
             return EXIT_BAD_INPUT, None
         except OutputCollision as exc:
@@ -314,7 +347,11 @@ def pareto(file, out_dir, points, factor):
     with _interruptible(), Progress(console=err, transient=True) as progress:
         task = progress.add_task(f"{problem.name}: minimum time, then {points} durations", total=points)
         try:
-            data = sweep(problem, points, factor, on_point=lambda i, n: progress.update(task, completed=i))
+            def on_point(i: int, n: int) -> None:
+                progress.update(task, completed=i)
+                _progress_line(f"{problem.name}: {i} of {n} durations solved")
+
+            data = sweep(problem, points, factor, on_point=on_point)
         except (ImpossibleProblem, RuntimeError) as exc:
             err.print(f"impossible: {file}: {exc}", soft_wrap=True)
             sys.exit(EXIT_INFEASIBLE)

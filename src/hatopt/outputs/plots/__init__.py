@@ -61,7 +61,8 @@ def plot_solution(task, folder: Path, trajectories: dict, ik_solutions, gif: boo
         from hatopt.render.snapshots import render_snapshots
 
         with atomic_path(path, suffix=".png") as tmp:
-            render_snapshots(robot_scene(), trajectories, tmp, layout="strip", title=problem.name)
+            render_snapshots(robot_scene(), trajectories, tmp, layout="strip",
+                             title=f"{problem.name}: both plans at the start, a third, two thirds and the end")
         return path
 
     def gif_3d(path):
