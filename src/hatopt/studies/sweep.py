@@ -44,12 +44,9 @@ DEFAULT_WORKERS = 2
 def solve_variant(key: str, data: dict, source: str = "<sweep>") -> dict:
     """Solve one variant (its problem as ``model_dump(mode="json")``) as ``hatopt solve`` does,
     without plots or files; return its result record (status ok, impossible or error)."""
-    from hatopt.checks.diagnose import ImpossibleProblem, precheck
-    from hatopt.outputs.report import build_report, planner_entry
-    from hatopt.pipeline import plan
+    from hatopt.api import solve
     from hatopt.planners import backends
     from hatopt.problem import Problem
-    from hatopt.task import resolve
 
     started, cpu = time.perf_counter(), time.process_time()
     cached = set(backends._SOLVERS)  # read only: which solvers this process had before (the grouping's gain)
@@ -59,28 +56,14 @@ def solve_variant(key: str, data: dict, source: str = "<sweep>") -> dict:
         if problem_hash(problem) != key:
             raise ValueError("the problem changed on its way to the worker (its hash differs); are the client's "
                              "and the worker's hatopt the same version?")
-        task = resolve(problem)
-        try:
-            goal = precheck(task)
-        except ImpossibleProblem as exc:
-            record.update(status="impossible", error="; ".join(exc.reasons),
-                          report=build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons}))
+        result = solve(problem, source=source)  # both planners, both verified, as `hatopt solve`
+        report = result.report
+        for name, times in result.timings.get("planners", {}).items():  # the table shows solve times too
+            report["planners"][name].update(times)
+        if result.impossible:
+            record.update(status="impossible", error="; ".join(result.reasons), report=report)
         else:
-            plans = plan(task, goal)  # both planners, both verified (as pipeline.solve_problem)
-            result = plans.result
-            planners = {
-                "baseline": planner_entry(plans.baseline_verdict, {
-                    "solve_time_s": None, "iterations": None, "solver_status": "closed form",
-                    "ik_branch": plans.baseline.goal_solution.branch,
-                }),
-                "collocation": planner_entry(plans.verdict, {
-                    "solve_time_s": result.solve_time_s, "build_time_s": result.build_time_s,
-                    "iterations": result.iterations, "solver_status": result.status,
-                    "solver_backend": result.backend,
-                    **({"compiled_code": result.compiled} if result.compiled is not None else {}),
-                }),
-            }
-            record.update(status="ok", report=build_report(problem, source, planners, plans.extra))
+            record.update(status="ok", report=report)
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # noqa: BLE001 - one variant's crash is that variant's row, not the sweep's end
