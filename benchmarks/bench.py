@@ -51,7 +51,7 @@ import platform
 import subprocess
 import sys
 
-from hatopt.planners.backends import BACKENDS
+from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, time_split
 import tempfile
 import time
 from pathlib import Path
@@ -69,9 +69,6 @@ ARM_2R_INTERVALS = 50
 VERIFY_INTERVALS = 50
 CLI_TIMEOUT_S = 600
 
-# solver.stats() entries (casadi 3.8) that time CasADi's own function evaluations; whatever
-# of t_wall_total they do not account for is Ipopt's iteration and its linear solver (MUMPS)
-FUNCTION_EVAL_KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
 
 # the project's speed targets, for context only: printed as ratios, never asserted
 TARGETS = {
@@ -178,12 +175,8 @@ def _find_hat_file() -> Path:
 
 
 def _split(stats: dict) -> dict:
-    """Ipopt's wall time split into CasADi function evaluations and the rest."""
-    parts = {k: float(stats[f"t_wall_{k}"]) for k in FUNCTION_EVAL_KEYS if f"t_wall_{k}" in stats}
-    total = float(stats.get("t_wall_total", float("nan")))
-    evals = sum(parts.values())
-    return {"t_wall_total": total, "function_eval_s": evals, "ipopt_s": total - evals, "parts": parts,
-            "calls": {k: int(stats[f"n_call_{k}"]) for k in FUNCTION_EVAL_KEYS if f"n_call_{k}" in stats}}
+    """The solver's wall time split into CasADi function evaluations and the rest."""
+    return time_split(stats)
 
 
 def with_path(problem, path: str):

@@ -134,3 +134,15 @@ def test_compare_writes_a_table_across_problems(tmp_path):
     for f in files:
         feasible = "**no**" if f.stem == "talos_hat" else "yes"
         assert f"| {f.stem} | baseline |" in table and f"| {f.stem} | collocation | {feasible} |" in table
+
+
+def test_profile_prints_where_the_solve_time_went(tmp_path):
+    result = run_cli("solve", ROOT / "problems" / "hat_3r.yaml", "--out", tmp_path, "--no-plots", "--profile")
+    assert result.returncode == 0, result.stderr
+    assert "evaluations: nlp_hess_l" in result.stdout and "solver + linear algebra" in result.stdout
+    timings = json.loads((tmp_path / "hat_3r" / "timings.json").read_text())["planners"]["collocation"]
+    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())["planners"]["collocation"]
+    split = timings["split"]
+    # Ipopt evaluates the exact Hessian once per iteration: the split comes from this very solve
+    assert split["calls"]["nlp_hess_l"] == report["iterations"]
+    assert 0 < split["function_eval_s"] < split["t_wall_total"]

@@ -235,7 +235,9 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     planners = {"baseline": planner_entry(plans.baseline_verdict, baseline_record),
                 "collocation": planner_entry(plans.verdict, record)}
     report = build_report(problem, source, planners, plans.extra)
-    timings = {"planners": {"baseline": baseline_times, "collocation": times},
+    from hatopt.planners.backends import time_split
+
+    timings = {"planners": {"baseline": baseline_times, "collocation": {**times, "split": time_split(optimum.stats)}},
                "wall_time_s": time.perf_counter() - started}
     return Result(problem, source, report, timings,
                   PlannerResult("baseline", plans.baseline.trajectory, plans.baseline_verdict, baseline_record),

@@ -157,7 +157,24 @@ def _summary(report: dict, timings: dict | None = None) -> Table:
     return table
 
 
-def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None) -> tuple[int, dict | None]:
+def _profile(timings: dict) -> Table:
+    """Where the optimiser's solve went: each NLP function's evaluations, and the rest."""
+    record = timings["planners"]["collocation"]
+    split = record["split"]
+    table = Table(title=f"where the solve's {split['t_wall_total']:.3f} s went (build {record['build_time_s']:.3f} s "
+                        "before it)")
+    for column in ("part", "s", "share", "calls"):
+        table.add_column(column, justify="left" if column == "part" else "right", no_wrap=True)
+    total = split["t_wall_total"] or float("nan")
+    for name, seconds in split["parts"].items():
+        table.add_row(f"evaluations: {name}", f"{seconds:.3f}", f"{seconds / total:.0%}", str(split["calls"].get(name, "")))
+    table.add_row("solver + linear algebra (KKT factorisation)", f"{split['ipopt_s']:.3f}",
+                  f"{split['ipopt_s'] / total:.0%}", "")
+    return table
+
+
+def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None,
+               profile: bool = False) -> tuple[int, dict | None]:
     """Solve one problem file with live progress; return (exit code, report)."""
     from hatopt.pipeline import solve_problem
     from hatopt.planners.backends import SolverOptionError
@@ -194,6 +211,8 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     if compiled and compiled.get("note"):
         err.print(f"note: {compiled['note']}", soft_wrap=True)
     out.print(_summary(outcome.report, outcome.timings))
+    if profile:
+        out.print(_profile(outcome.timings))
     out.print(f"wrote {len(outcome.files)} files to {outcome.folder}/")
     return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
 
@@ -232,10 +251,11 @@ def _duration_words(problem) -> str:
               help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
-def solve(files, out_dir, plots, backend, compile_):
+@click.option("--profile", is_flag=True, help="Print where the optimiser's solve time went (function by function).")
+def solve(files, out_dir, plots, backend, compile_, profile):
     """Solve problem FILES with both planners, verify, and write reports and plots."""
     with _interruptible():
-        codes = [_solve_one(f, Path(out_dir), plots, backend, compile_)[0] for f in files]
+        codes = [_solve_one(f, Path(out_dir), plots, backend, compile_, profile)[0] for f in files]
     sys.exit(max(codes))
 
 

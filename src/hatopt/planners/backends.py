@@ -120,6 +120,22 @@ BACKENDS: dict[str, Backend] = {backend.name: backend for backend in (Ipopt(), F
 STATUS_WORDS = {word: text for backend in BACKENDS.values() for word, text in backend.status_words.items()}
 
 
+# solver.stats() entries (casadi 3.8) that time CasADi's own function evaluations; whatever of
+# t_wall_total they do not account for is the solver's iteration with its linear algebra (the KKT
+# factorisation: MUMPS for Ipopt, the Riccati recursion for Fatrop)
+FUNCTION_EVAL_KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+
+
+def time_split(stats: dict) -> dict:
+    """Where a solve's wall time went: each NLP function's evaluations, and the rest (the solver
+    with its linear algebra), from the solver's own ``stats()`` (``record_time`` is on)."""
+    parts = {k: float(stats[f"t_wall_{k}"]) for k in FUNCTION_EVAL_KEYS if f"t_wall_{k}" in stats}
+    total = float(stats.get("t_wall_total", float("nan")))
+    evals = sum(parts.values())
+    return {"t_wall_total": total, "function_eval_s": evals, "ipopt_s": total - evals, "parts": parts,
+            "calls": {k: int(stats[f"n_call_{k}"]) for k in FUNCTION_EVAL_KEYS if f"n_call_{k}" in stats}}
+
+
 def describe_status(status: str) -> str:
     """A solver's status code followed by what it means."""
     return f"{status} ({STATUS_WORDS[status]})" if status in STATUS_WORDS else status
