@@ -255,3 +255,26 @@ def test_solver_options_the_solver_refuses_are_bad_input(tmp_path, solver, fragm
     result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
     _assert_refused(result, path, fragment)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("option,fragment", [
+    ("{max_iter: -5}", "solver.ipopt.max_iter (line 57): must be a whole number >= 0, got -5"),
+    ("{tol: -1.0}", "solver.ipopt.tol (line 57): must be a positive number, got -1.0"),
+    ("{'': 1}", "is not an option name"),
+    ("{option_file_name: /etc/passwd}", "solver.ipopt.option_file_name (line 57): reads or writes a file"),
+    ("{output_file: /tmp/ipopt.out}", "solver.ipopt.output_file (line 57): reads or writes a file"),
+    ("{linear_solver: ma57}", "solver.ipopt.linear_solver (line 57): must be one of 'mumps', 'spral'"),
+    ("{linear_solver: 'mumps; rm -rf /'}", "must be one of 'mumps', 'spral'"),
+    ("{print_level: 12}", "solver.ipopt.print_level (line 57): must be a whole number from 0 to 5"),
+])
+def test_solver_options_hatopt_refuses_before_any_solver_is_built(tmp_path, option, fragment):
+    """Options that touch files, values out of their range and solvers this installation lacks:
+    refused by validation (exit 2, one line naming the option), so nothing is echoed or written."""
+    text = (ROOT / "problems" / "hat_3r.yaml").read_text().replace("solver:\n  max_iter: 500",
+                                                                    f"solver:\n  max_iter: 500\n  ipopt: {option}")
+    path = tmp_path / "options.yaml"
+    path.write_text(text)
+    assert f"ipopt: {option}" in text
+    result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
+    _assert_refused(result, path, fragment)
+    assert result.stdout == "" and not (tmp_path / "out").exists()

@@ -73,6 +73,33 @@ FATROP_STATUS_WORDS = {
 }
 
 
+_OPTION_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_POSITIVE = ("tol", "constr_viol_tol", "dual_inf_tol", "compl_inf_tol", "acceptable_tol", "acceptable_constr_viol_tol",
+             "mu_init", "bound_push", "bound_frac", "max_cpu_time", "max_wall_time")
+_COUNTS = ("max_iter", "acceptable_iter", "max_soc")
+# options that make the solver read or write a file: a problem file must not make hatopt do either
+_FILE_OPTIONS = ("option_file_name", "output_file", "file_print_level", "file_append", "print_options_documentation")
+
+
+def _common_option_issues(options: dict) -> list[tuple[str, str]]:
+    """(option, reason) for options no backend takes as given: bad names, file access, values out of range."""
+    issues = []
+    for key, value in options.items():
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not _OPTION_NAME.match(key):
+            issues.append((key, "is not an option name (lower-case letters, digits and '_')"))
+        elif key in _FILE_OPTIONS:
+            issues.append((key, "reads or writes a file; hatopt refuses solver options that touch files"))
+        elif key in _POSITIVE and not (number and value > 0):
+            issues.append((key, f"must be a positive number, got {value!r}"))
+        elif key in _COUNTS and not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+            issues.append((key, f"must be a whole number >= 0, got {value!r}"))
+        elif key == "print_level" and not (isinstance(value, int) and 0 <= value <= 5):
+            issues.append((key, f"must be a whole number from 0 to 5 (higher levels flood the terminal with "
+                                f"megabytes of iterates), got {value!r}"))
+    return issues
+
+
 class Backend:
     """One NLP solver: its name, the layout of the NLP it takes, its default options, how its
     options and status are read. A new backend is one subclass registered in :data:`BACKENDS`."""
@@ -82,6 +109,17 @@ class Backend:
     defaults: dict = {}
     status_key = "return_status"
     status_words: dict = {}
+    choices: dict = {}  # text options and the values this build of the solver accepts
+
+    def option_issues(self, options: dict) -> list[tuple[str, str]]:
+        """(option, reason) for each option of the problem file's section this backend refuses,
+        found before any solver is built (the solver itself would fail later, less clearly)."""
+        issues = _common_option_issues(options)
+        for key, allowed in self.choices.items():
+            if key in options and options[key] not in allowed:
+                issues.append((key, f"must be one of {', '.join(map(repr, allowed))} (what this installation "
+                                    f"provides), got {options[key]!r}"))
+        return issues
 
     @property
     def label(self) -> str:
@@ -103,6 +141,9 @@ class Ipopt(Backend):
     layout = LAYOUTS["plain"]
     defaults = DEFAULT_IPOPT_OPTIONS
     status_words = IPOPT_STATUS_WORDS
+    # the linear solvers the casadi wheel's Ipopt is built with (HSL's ma27/ma57/... are not)
+    choices = {"linear_solver": ("mumps", "spral"), "mu_strategy": ("monotone", "adaptive"),
+               "hessian_approximation": ("exact", "limited-memory"), "sb": ("yes", "no")}
 
 
 class Fatrop(Backend):

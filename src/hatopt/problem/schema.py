@@ -368,6 +368,10 @@ def _solver_model():
         for name in names:
             if name != self.backend and getattr(self, name):
                 raise ValueError(f"solver.{name} options are given but solver.backend is {self.backend}")
+        issues = [Issue(("solver", self.backend, key), reason)
+                  for key, reason in BACKENDS[self.backend].option_issues(getattr(self, self.backend))]
+        if issues:
+            raise Issues(issues)
         return self
 
     return create_model(
