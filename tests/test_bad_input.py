@@ -243,7 +243,8 @@ if __name__ == "__main__":  # regenerate nothing; print the messages, to update 
 
 @pytest.mark.parametrize("solver,fragment", [
     ("{ipopt: {no_such_option: 1}}", "solver.ipopt.no_such_option: Ipopt has no such option"),
-    ("{ipopt: {tol: abc}}", "solver.ipopt: an option's value has the wrong type"),
+    ("{ipopt: {tol: abc}}", "solver.ipopt.tol (line 55): must be a positive number, got 'abc'"),
+    ("{ipopt: {nlp_scaling_method: 3}}", "solver.ipopt: an option's value has the wrong type"),
     ("{backend: fatrop, fatrop: {smax: 3}}", "solver.fatrop.smax: Fatrop has no such option"),
 ])
 def test_solver_options_the_solver_refuses_are_bad_input(tmp_path, solver, fragment):
