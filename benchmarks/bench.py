@@ -196,7 +196,7 @@ def solve_once(problem, fresh: bool = True) -> dict:
     from hatopt.planners.baseline import plan_baseline
     from hatopt.planners.collocation import transcribe_and_solve
     from hatopt.checks.diagnose import precheck
-    from hatopt.pipeline import baseline_duration
+    from hatopt.pipeline import baseline_duration, path_constraint
     from hatopt.planners.backends import forget_solvers
     from hatopt.task import resolve
 
@@ -209,7 +209,7 @@ def solve_once(problem, fresh: bool = True) -> dict:
     goal = precheck(task)
     baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
     prep = time.perf_counter() - t0
-    result = transcribe_and_solve(task, baseline.trajectory)
+    result = transcribe_and_solve(task, baseline.trajectory, path_constraint=path_constraint(task))
     split = _split(result.stats)
     iterations = int(result.iterations)
     return {
@@ -491,6 +491,8 @@ def plain_path_ratios(cases: list[dict]) -> list[dict]:
     for case in cases:
         reference = plain.get((case.get("problem"), case.get("intervals")))
         if case["kind"] != "collocation" or case.get("skipped") or reference is None or case is reference:
+            continue
+        if case["path"] == REFERENCE_PATH:  # another objective scaling: compared in reference_ratios
             continue
         ratio = lambda key: case[key]["median"] / reference[key]["median"]  # noqa: E731
         rows.append({"case": case["id"], "plain": reference["id"], "solve_time": ratio("solve_time_s"),
