@@ -60,17 +60,15 @@ def parse_problem(text: str | bytes, source: str = "<string>") -> Problem:
 
 
 
-def load_problem(path: str | Path) -> Problem:
-    """Read and validate a problem file (see :func:`parse_problem`).
-
-    The size is checked before reading (:data:`MAX_FILE_BYTES`), and reading stops after
-    that many bytes whatever the file is (a device, a pipe), so memory stays bounded.
-    """
+def read_bounded(path: str | Path, kind: str = "problem") -> str:
+    """The UTF-8 text of a ``kind`` file (problem, sweep, ...), refused by size before reading
+    (:data:`MAX_FILE_BYTES`); reading stops after that many bytes whatever the file is (a
+    device, a pipe), so memory stays bounded. Every failure is one :class:`ProblemError`."""
     path = Path(path)
     try:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise ProblemError(f"{path}: is {size} bytes; problem files are limited to {MAX_FILE_BYTES} bytes "
+            raise ProblemError(f"{path}: is {size} bytes; {kind} files are limited to {MAX_FILE_BYTES} bytes "
                                f"(MAX_FILE_BYTES)")
         with path.open("rb") as handle:
             data = handle.read(MAX_FILE_BYTES + 1)
@@ -80,16 +78,21 @@ def load_problem(path: str | Path) -> Problem:
                     break
                 data += piece
         if len(data) > MAX_FILE_BYTES:
-            raise ProblemError(f"{path}: is larger than {MAX_FILE_BYTES} bytes; problem files are limited to "
+            raise ProblemError(f"{path}: is larger than {MAX_FILE_BYTES} bytes; {kind} files are limited to "
                                f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES)")
     except ProblemError:
         raise
     except FileNotFoundError:
         raise ProblemError(f"{path}: no such file") from None
     except IsADirectoryError:
-        raise ProblemError(f"{path}: is a directory, not a problem file") from None
+        raise ProblemError(f"{path}: is a directory, not a {kind} file") from None
     except PermissionError:
         raise ProblemError(f"{path}: permission denied") from None
     except OSError as exc:
         raise ProblemError(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    return parse_problem(decode_utf8(data, str(path)), str(path))
+    return decode_utf8(data, str(path))
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read and validate a problem file (see :func:`read_bounded` and :func:`parse_problem`)."""
+    return parse_problem(read_bounded(path), str(Path(path)))

@@ -41,10 +41,11 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
-from hatopt.problem import MAX_FILE_BYTES, Problem, ProblemError, load_problem
+from hatopt.problem.load import read_bounded
+from hatopt.problem import Problem, ProblemError, load_problem
 from hatopt.problem.messages import SchemaView, closest, describe_errors
 from hatopt.problem.schema import _robot_kind
-from hatopt.problem.yaml_reader import Where, decode_utf8, joined, one_line, read_yaml, shown
+from hatopt.problem.yaml_reader import Where, joined, one_line, read_yaml, shown
 
 MAX_VARIANTS = 100_000  # a sweep of more is a typo in a count (and a week of machine time)
 MAX_AXIS_VALUES = 10_000
@@ -312,19 +313,9 @@ class _Reader:
 
 
 def _read_text(path: Path) -> str:
+    """The sweep file's text, read as boundedly as a problem file (``problem.load.read_bounded``)."""
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise SweepError(f"{path}: is {size} bytes; sweep files are limited to {MAX_FILE_BYTES} bytes")
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise SweepError(f"{path}: is a directory, not a sweep file") from None
-    except OSError as exc:
-        raise SweepError(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    try:
-        return decode_utf8(data, str(path))
+        return read_bounded(path, "sweep")
     except ProblemError as exc:
         raise SweepError(str(exc)) from None
 
