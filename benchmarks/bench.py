@@ -210,7 +210,14 @@ def solve_once(problem, fresh: bool = True) -> dict:
     baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
     prep = time.perf_counter() - t0
     result = transcribe_and_solve(task, baseline.trajectory, path_constraint=path_constraint(task))
-    split = _split(result.stats)
+    compiled = result.compiled or {}
+    return _run_record(prep, result, plan_optimum(problem, result.trajectory), model,
+                       compiled_now=bool(compiled.get("compiled_now")), compile_note=compiled.get("note"))
+
+
+def _run_record(prep: float, result, optimum: float, model, compiled_now: bool = False,
+                compile_note: str | None = None) -> dict:
+    """One timed solve, the same for every path: times, iterations, outcome, the optimum, the split."""
     iterations = int(result.iterations)
     return {
         "model_and_baseline_s": prep,
@@ -221,10 +228,10 @@ def solve_once(problem, fresh: bool = True) -> dict:
         "success": bool(result.success),
         "status": result.status,
         "objective": float(result.objective),
-        "compiled_now": bool(result.compiled and result.compiled.get("compiled_now")),
-        "compile_note": (result.compiled or {}).get("note"),
-        "optimum": plan_optimum(problem, result.trajectory),
-        "split": split,
+        "compiled_now": compiled_now,
+        "compile_note": compile_note,
+        "optimum": optimum,
+        "split": _split(result.stats),
         "_result": result,
         "_model": model,
     }
@@ -250,23 +257,7 @@ def solve_reference_once(problem) -> dict:
     prep = time.perf_counter() - t0
     weights = {"effort": 0.0, "time": 1.0} if problem.duration_s == "free" else {"effort": 1.0, "time": 0.0}
     result = solve_reference(**inputs, weights=weights)
-    iterations = int(result.iterations)
-    return {
-        "model_and_baseline_s": prep,
-        "build_time_s": float(result.build_time_s),
-        "solve_time_s": float(result.solve_time_s),
-        "iterations": iterations,
-        "time_per_iteration_s": float(result.solve_time_s) / iterations if iterations > 0 else float("nan"),
-        "success": bool(result.success),
-        "status": result.status,
-        "objective": float(result.objective),
-        "optimum": plan_optimum(problem, result.trajectory()),
-        "compiled_now": False,
-        "compile_note": None,
-        "split": _split(result.stats),
-        "_result": result,
-        "_model": inputs["model"],
-    }
+    return _run_record(prep, result, plan_optimum(problem, result.trajectory()), inputs["model"])
 
 
 def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PATH) -> tuple[dict, list[dict]]:
