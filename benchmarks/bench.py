@@ -474,15 +474,20 @@ def _target_ratios(hat_cases: list[dict], arm: dict, arm_7dof: list[dict], expon
     return rows
 
 
+def _paired(cases: list[dict], path: str):
+    """(case, the case of ``path`` on the same problem and mesh) for every other solved collocation case."""
+    solved = [c for c in cases if c["kind"] == "collocation" and not c.get("skipped")]
+    by_mesh = {(c["problem"], c["intervals"]): c for c in solved if c["path"] == path}
+    for case in solved:
+        reference = by_mesh.get((case["problem"], case["intervals"]))
+        if reference is not None and case is not reference:
+            yield case, reference
+
+
 def plain_path_ratios(cases: list[dict]) -> list[dict]:
     """Every solve case against the plain path on the same problem and mesh, measured in this run."""
-    plain = {(c["problem"], c["intervals"]): c for c in cases
-             if c["kind"] == "collocation" and not c.get("skipped") and c["path"] == PLAIN_PATH}
     rows = []
-    for case in cases:
-        reference = plain.get((case.get("problem"), case.get("intervals")))
-        if case["kind"] != "collocation" or case.get("skipped") or reference is None or case is reference:
-            continue
+    for case, reference in _paired(cases, PLAIN_PATH):
         if case["path"] == REFERENCE_PATH:  # another objective scaling: compared in reference_ratios
             continue
         ratio = lambda key: case[key]["median"] / reference[key]["median"]  # noqa: E731
@@ -496,13 +501,8 @@ def plain_path_ratios(cases: list[dict]) -> list[dict]:
 def reference_ratios(cases: list[dict]) -> list[dict]:
     """Every solve case against the reference transcription on the same problem and mesh, this run:
     time ratios and the relative difference of the optima (the file's objective, measured alike)."""
-    ref = {(c["problem"], c["intervals"]): c for c in cases
-           if c["kind"] == "collocation" and not c.get("skipped") and c["path"] == REFERENCE_PATH}
     rows = []
-    for case in cases:
-        reference = ref.get((case.get("problem"), case.get("intervals")))
-        if case["kind"] != "collocation" or case.get("skipped") or reference is None or case is reference:
-            continue
+    for case, reference in _paired(cases, REFERENCE_PATH):
         ratio = lambda key: case[key]["median"] / reference[key]["median"]  # noqa: E731
         rows.append({"case": case["id"], "reference": reference["id"], "solve_time": ratio("solve_time_s"),
                      "iterations": ratio("iterations"), "time_per_iteration": ratio("time_per_iteration_s"),
