@@ -41,8 +41,8 @@ def hard_variant(N: int):
 
 
 def with_mesh(p, N: int):
-    """jerk 0 and no free-time regulariser: the objective is effort (fixed T) or T alone."""
-    return p.model_copy(update={"objective": Objective(effort=1.0, jerk=0.0, free_time_regulariser=0.0),
+    """jerk 0, no free-time regulariser, no refinement: the objective is effort (fixed T) or T alone, on N intervals."""
+    return p.model_copy(update={"objective": Objective(effort=1.0, jerk=0.0, free_time_regulariser=0.0), "refine": None,
                                 "transcription": p.transcription.model_copy(update={"intervals": N})})
 
 

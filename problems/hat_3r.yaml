@@ -41,7 +41,7 @@ goal:
   frame: gripper
   position_m: [0.0, 0.5]
   orientation_deg: 180
-  ik_branch: closest                     # the IK branch nearest the start in joint space
+  ik_branch: best                        # the baseline: the IK branch nearest the start; the optimiser: every branch
 
 duration_s: 2.0                          # assumed: an unhurried two-second motion
 

@@ -44,7 +44,7 @@ goal:
   frame: gripper
   position_m: [0.0, 0.5]
   orientation_deg: 180
-  ik_branch: closest                     # the IK branch nearest the start in joint space
+  ik_branch: best                        # the baseline: the IK branch nearest the start; the optimiser: every branch
 
 duration_s: 2.0                          # assumed: an unhurried two-second motion
 
@@ -70,4 +70,5 @@ objective:
 solver:
   max_iter: 500
   ipopt:
-    mu_init: 1.0e-3                      # start the barrier small: 159 instead of 235 iterations here
+    mu_strategy: adaptive                # 167 iterations over the 4 refined meshes (50 -> 67 intervals,
+                                         #   effort 26.78) instead of 679 with mu_init 1e-3 (27.27)

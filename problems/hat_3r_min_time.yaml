@@ -1,6 +1,7 @@
 # The tutorial's challenge as fast as the motors allow: the duration is free and minimised
-# (with a small effort/jerk regulariser, objective.free_time_regulariser). Everything else is
-# as in hat_3r.yaml. Units SI; keys that take degrees end in _deg.
+# (plus objective.free_time_regulariser x effort normalised by the limits, which moves the
+# optimum by at most 0.1 %; docs/objective.md). Everything else is as in hat_3r.yaml.
+# Units SI; keys that take degrees end in _deg.
 #
 # Frame: the shoulder (joint 1) is the origin, x to the robot's side (away from the head),
 # y up; the arm moves in the xy-plane and gravity acts along -y, as the tutorial assumes.
@@ -42,7 +43,7 @@ goal:
   frame: gripper
   position_m: [0.0, 0.5]
   orientation_deg: 180
-  ik_branch: closest                     # the IK branch nearest the start in joint space
+  ik_branch: best                        # the baseline: the IK branch nearest the start; the optimiser: every branch
 
 duration_s: free                         # minimise the duration ...
 duration_bounds_s: [0.3, 5.0]            # ... within these bounds (s)

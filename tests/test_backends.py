@@ -23,12 +23,17 @@ from hatopt.planners.collocation import Transcription
 from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import baseline_duration
 from hatopt.planners.layouts import LAYOUTS
-from hatopt.problem import Discretisation as Mesh, Solver, load_problem
+from hatopt.problem import Discretisation as Mesh, Objective, Solver, load_problem
 from hatopt.task import resolve
 from hatopt.planners.schemes import make_scheme
 from hatopt.planners.backends import solve_nlp
 
 HAT = ROOT / "problems" / "hat_3r.yaml"
+# Backends are compared on one NLP (no refinement: each backend would refine its own way) that
+# is well conditioned: with a jerk term. Without it, minimum time is singular along the arcs
+# where no limit is active, and Fatrop needs ~3000 iterations where Ipopt needs 28
+# (docs/objective.md); fixed-duration plans agree to 8e-6 without it.
+SAME_NLP = {"objective": Objective(jerk=1e-4), "refine": None}
 
 
 def _knot_gap(a, b) -> float:
@@ -37,8 +42,9 @@ def _knot_gap(a, b) -> float:
     return max(float(np.max(np.abs(x[key] - y[key]))) for key in ("q", "v", "tau"))
 
 
-def test_fatrop_finds_ipopts_optimum_on_the_hat_problem(hat_3r):
-    fast = solved(HAT, solver=Solver(backend="fatrop"))
+def test_fatrop_finds_ipopts_optimum_on_the_hat_problem():
+    hat_3r = solved(HAT, **SAME_NLP)
+    fast = solved(HAT, solver=Solver(backend="fatrop"), **SAME_NLP)
     assert fast.result.success and fast.verdict.feasible, fast.verdict.violations
     assert fast.result.objective == pytest.approx(hat_3r.result.objective, rel=1e-5)
     assert _knot_gap(fast.result.trajectory, hat_3r.result.trajectory) < 1e-3
@@ -47,8 +53,8 @@ def test_fatrop_finds_ipopts_optimum_on_the_hat_problem(hat_3r):
 @pytest.mark.parametrize("method,degree", [("trapezoidal", 3), ("radau", 3)])
 def test_fatrop_solves_every_scheme_to_the_same_optimum(method, degree):
     mesh = Mesh(method=method, degree=degree, intervals=20)
-    plain = solved(HAT, transcription=mesh)
-    fast = solved(HAT, transcription=mesh, solver=Solver(backend="fatrop"))
+    plain = solved(HAT, transcription=mesh, **SAME_NLP)
+    fast = solved(HAT, transcription=mesh, solver=Solver(backend="fatrop"), **SAME_NLP)
     assert plain.result.success and fast.result.success
     assert fast.result.objective == pytest.approx(plain.result.objective, rel=1e-5)
     # the same plan, so the verifier finds the same accuracy (trapezoidal at 20 intervals fails it alike)
@@ -59,8 +65,9 @@ def test_fatrop_solves_every_scheme_to_the_same_optimum(method, degree):
 def test_fatrop_minimum_time_matches_ipopt():
     mesh = Mesh(intervals=30)
     path = ROOT / "problems" / "hat_3r_min_time.yaml"
-    plain = solved(path, transcription=mesh)
-    fast = solved(path, transcription=mesh, solver=Solver(backend="fatrop"))
+    objective = Objective(jerk=1e-4, free_time_regulariser=0.1)  # well conditioned, see SAME_NLP
+    plain = solved(path, transcription=mesh, objective=objective, refine=None)
+    fast = solved(path, transcription=mesh, solver=Solver(backend="fatrop"), objective=objective, refine=None)
     assert plain.result.success and fast.result.success
     assert fast.result.duration_s == pytest.approx(plain.result.duration_s, rel=1e-5)
 

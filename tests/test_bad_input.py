@@ -69,7 +69,7 @@ EXPECTED = {
     "too_many_links.yaml": "robot.link_lengths_m (line 4): has 13 links; at most MAX_LINKS = 12 are allowed",
     "missing_field.yaml": "goal.position_m: required field is missing (in goal, line 15)",
     "short_tuple.yaml": "goal.position_m (line 16): has 1 value; expected 2",
-    "bad_choice.yaml": "goal.ik_branch (line 18): must be one of 'closest', 'elbow-up', 'elbow-down' "
+    "bad_choice.yaml": "goal.ik_branch (line 18): must be one of 'best', 'closest', 'elbow-up', 'elbow-down' "
                        "(got 'elbowup'); did you mean 'elbow-up'?",
     "bad_frame.yaml": "goal.frame (line 18): must be one of 'gripper', 'hat' (got 'wrist')",
     "bad_name.yaml": "name (line 2): must be a plain folder name",

@@ -37,8 +37,9 @@ def test_every_transcription_converges_to_the_same_optimal_effort():
     efforts = {}
     for method, degree in (("hermite-simpson", 3), ("radau", 3), ("radau", 2), ("trapezoidal", 3)):
         for n in (20, 80):
-            run = _solve(base.model_copy(update={
-                "objective": objective, "transcription": Transcription(method=method, degree=degree, intervals=n)}))
+            run = _solve(base.model_copy(update={  # on the meshes asked for: no refinement
+                "objective": objective, "transcription": Transcription(method=method, degree=degree, intervals=n),
+                "refine": None}))
             assert run.result.success, (method, n, run.result.status)
             efforts[(method, degree, n)] = run.verdict.effort
     reference = efforts[("hermite-simpson", 3, 80)]

@@ -100,7 +100,7 @@ def test_solver_failure_exits_1(tmp_path):
      "duration_s 0.5 s is shorter than the 0.772 s the joints need to reach the goal at their velocity limits"),
     ("torque_Nm: [12.0, 6.0, 2.0]", "torque_Nm: [12.0, 1.5, 2.0]",
      "holding the arm and hat still at the goal (elbow-down) needs 2.18 N·m at joint 2; its limit is 1.5 N·m"),
-    ("ik_branch: closest", "ik_branch: elbow-up",  # elbow-up needs q3 = 153 deg, beyond its 150 deg limit
+    ("ik_branch: best", "ik_branch: elbow-up",  # elbow-up needs q3 = 153 deg, beyond its 150 deg limit
      "no elbow-up solution"),
     # arm straight out: g (1.0·0.2 + 0.75·0.55 + 0.25·0.75 + 0.2·0.95) = 9.81 · 0.99 = 9.71 N·m at the shoulder
     ("q_deg: [-90, 0, 0]", "q_deg: [0, 0, 0]",

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import PROBLEMS, ROOT, solved
-from hatopt.problem import Discretisation as Transcription
+from hatopt.problem import Discretisation as Transcription, Objective
 
 
 def test_quintic_boundary_conditions_and_goal_pose(hat_3r):
@@ -60,9 +60,13 @@ def test_optimum_is_feasible_and_beats_a_feasible_baseline(path):
 
 
 def test_hermite_simpson_defect_falls_at_least_eightfold_per_doubling():
+    # the order holds for smooth optima on uniform meshes; hat_3r's minimum-effort optimum has a
+    # 0.03 s boundary layer (the wrist reaching its velocity limit) that 25-100 intervals do not
+    # resolve (docs/objective.md), so here a jerk term makes it smooth and refinement is off
     defects = []
     for n in (25, 50, 100):
-        run = solved(ROOT / "problems" / "hat_3r.yaml", transcription=Transcription(intervals=n))
+        run = solved(ROOT / "problems" / "hat_3r.yaml", transcription=Transcription(intervals=n),
+                     objective=Objective(jerk=1e-4), refine=None)
         assert run.result.success
         defects.append(max(run.verdict.max_interval_defect_q_rad, run.verdict.max_interval_defect_v_rad_s))
     assert defects[0] / defects[1] >= 8, defects

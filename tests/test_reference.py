@@ -1,7 +1,8 @@
 """The benchmark's reference transcription (benchmarks/reference.py): its own dynamics and
 kinematics against Pinocchio, and hatopt's main path (pipeline.plan, Ipopt) reaching its optimum.
 
-hatopt runs with jerk 0 so that both minimise the same effort. Which problems: with jerk 0 a
+hatopt runs with jerk 0 so that both minimise the effort (hatopt its exact integral on the
+plan's polynomials, the reference Simpson's rule of it). Which problems: with jerk 0 a
 minimum-effort plan on the shipped arms rests against a velocity or joint limit over an arc,
 and then the reference, which bounds q and v at the nodes only, overshoots the limit between
 nodes and fails verify's dense limit check by design (hatopt bounds the Bernstein hull and
@@ -75,6 +76,7 @@ def test_other_joint_types_are_refused():
 
 def both(problem):
     """The reference's and hatopt's plans of ``problem``, with their optima and verdicts."""
+    problem = problem.model_copy(update={"refine": None})  # both on the file's mesh
     model = problem.build_model()
     ref = reference.solve_reference(**reference.inputs_from_problem(problem, model))
     task = resolve(problem, model)
@@ -96,8 +98,12 @@ def test_same_optimum_when_no_limit_is_active():
     ref, ref_verdict, hat_effort, hat_verdict = both(problem)
     assert ref_verdict.feasible, ref_verdict.violations
     assert hat_verdict.feasible, hat_verdict.violations
-    assert abs(hat_effort - ref.effort) <= 2e-3 * ref.effort
-    assert abs(hat_effort - ref.effort) <= 1e-6 * ref.effort  # measured: 1e-13
+    # each plan's effort as the verifier integrates it on the plan's own curves: hatopt minimises
+    # that integral exactly, the reference Simpson's rule of it, over the same feasible set here
+    assert abs(hat_verdict.effort - ref_verdict.effort) <= 2e-3 * ref_verdict.effort
+    assert hat_verdict.effort <= ref_verdict.effort * (1 + 1e-6)
+    # and hatopt's optimum is its plan's effort: the objective is exactly the stated integral
+    assert hat_effort == pytest.approx(hat_verdict.effort, rel=1e-6)
 
 
 def test_same_optimum_on_the_harder_hat_problem():
@@ -116,5 +122,7 @@ def test_same_optimum_on_the_harder_hat_problem():
         ref_verdict.violations
     assert np.all(np.array(ref_verdict.peak_velocity) <= 1.001 * np.array(ref_verdict.velocity_limit))
     assert np.all(np.array(ref_verdict.peak_torque) <= 1.001 * np.array(ref_verdict.torque_limit))
-    # hatopt's feasible set is the smaller (hull bounds between nodes): its effort is the higher one
-    assert ref.effort <= hat_effort <= 1.002 * ref.effort
+    # the optima agree within 0.2 % (hatopt's feasible set is the smaller, with hull bounds between
+    # nodes; it integrates the effort exactly where the reference uses Simpson's rule)
+    assert abs(hat_verdict.effort - ref_verdict.effort) <= 2e-3 * ref_verdict.effort
+    assert hat_effort == pytest.approx(hat_verdict.effort, rel=1e-6)

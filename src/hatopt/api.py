@@ -193,14 +193,16 @@ class Result:
         raise ValueError(f"a {kind} figure is drawn for {'arms in 3-D' if kind == 'path3d' else 'planar arms'}")
 
 
-def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_stage=None) -> Result:
+def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_stage=None,
+          check: bool = False) -> Result:
     """Plan ``problem`` with both planners (IK + quintic baseline, collocation optimum) and verify
     both with the same checks.
 
     ``on_iteration(k)``: called at each solver iteration (k from 1, again from 1 at each mesh
     refinement round); raising in it (KeyboardInterrupt) stops the solve and is raised here.
     ``on_stage(text)``: told each stage in words ("building the NLP", "verifying the baseline
-    plan"). ``source``: the file, for report.json (default: the one :func:`load` read).
+    plan"). ``check``: also re-solve the optimum on twice its mesh with another scheme
+    (``report["optimality_check"]``). ``source``: the file, for report.json (default: the one :func:`load` read).
     An impossible problem (unreachable, too weak, too short) is a Result with ``impossible``
     and ``reasons``, not an exception.
     """
@@ -223,7 +225,7 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
         report = build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons})
         return Result(problem, source, report, {"wall_time_s": time.perf_counter() - started}, task=task)
     with stages(tell):
-        plans = plan(task, goal, on_iteration)
+        plans = plan(task, goal, on_iteration, check=check)
     optimum = plans.result
     baseline_solver = {"solve_time_s": None, "iterations": None, "solver_status": "closed form",
                        "ik_branch": plans.baseline.goal_solution.branch}

@@ -174,7 +174,7 @@ def _profile(timings: dict) -> Table:
 
 
 def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None,
-               profile: bool = False) -> tuple[int, dict | None]:
+               profile: bool = False, check: bool = False) -> tuple[int, dict | None]:
     """Solve one problem file with live progress; return (exit code, report)."""
     from hatopt.pipeline import solve_problem
     from hatopt.planners.backends import SolverOptionError
@@ -188,7 +188,7 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     with _Progress(problem.name, BACKENDS[problem.solver.backend].label) as progress:
         try:
             outcome = solve_problem(problem, path, out_dir, on_iteration=progress.iteration, plots=plots,
-                                    on_stage=progress.building)
+                                    on_stage=progress.building, check=check)
         except SolverOptionError as exc:
             progress.discard()
             err.print(f"[bold red]error:[/] {escape(f'{path}: {exc}')}", markup=True, soft_wrap=True)
@@ -252,10 +252,12 @@ def _duration_words(problem) -> str:
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
 @click.option("--profile", is_flag=True, help="Print where the optimiser's solve time went (function by function).")
-def solve(files, out_dir, plots, backend, compile_, profile):
+@click.option("--check", is_flag=True,
+              help="Re-solve the optimum on twice its mesh with Radau 3; report.json's optimality_check.")
+def solve(files, out_dir, plots, backend, compile_, profile, check):
     """Solve problem FILES with both planners, verify, and write reports and plots."""
     with _interruptible():
-        codes = [_solve_one(f, Path(out_dir), plots, backend, compile_, profile)[0] for f in files]
+        codes = [_solve_one(f, Path(out_dir), plots, backend, compile_, profile, check)[0] for f in files]
     sys.exit(max(codes))
 
 

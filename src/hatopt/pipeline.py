@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +22,9 @@ from hatopt.checks.verify import SolverOutcome, Verdict
 from hatopt.planners.backends import BACKENDS
 from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
+from hatopt.checks.active import active_limits
+from hatopt.planners.optimality import optimality_check
+from hatopt.planners.multistart import StartOutcome, best, solve_starts, warm_starts
 from hatopt.planners.refine import solve_refined
 from hatopt.problem import Problem
 from hatopt.task import Task
@@ -30,6 +34,12 @@ from hatopt.task import Task
 # Imposing it at interior points too would cost more per iteration (larger Hessian blocks);
 # the dip between nodes it has to cover: docs/measurements.md.
 CLEARANCE_GUARD_M = 2e-3
+
+# A worker process rebuilds the NLP (its solver cache is empty) and imports hatopt first, about
+# 2 s on this machine; in this process the further starts reuse the cached solver (same
+# structure) and pay only their solve. So the starts go to processes only when a solve takes
+# longer than a build plus that start-up (on hat_3r_head: build 14 s, solve 8 s: in process).
+WORKER_STARTUP_S = 2.0
 
 # the progress callback of the solve running in this context (see stages): told each stage in words
 _on_stage: contextvars.ContextVar = contextvars.ContextVar("hatopt_on_stage", default=None)
@@ -92,6 +102,16 @@ def baseline_duration(task: Task, goal) -> tuple[float, float | None]:
     return (shortest if shortest is not None else bounds[1]), shortest
 
 
+def solver_residuals(stats: dict) -> dict | None:
+    """The solver's own optimality measures at its last iterate (Ipopt: primal and dual
+    infeasibility, barrier parameter), or None when the backend does not report them."""
+    iterations = (stats or {}).get("iterations")
+    if not iterations or not iterations.get("inf_du"):
+        return None
+    return {"primal_infeasibility": float(iterations["inf_pr"][-1]), "dual_infeasibility": float(iterations["inf_du"][-1]),
+            "barrier": float(iterations["mu"][-1])}
+
+
 def solver_outcome(result: CollocationResult) -> SolverOutcome:
     """How the optimiser's solve ended, in words, for the verdict."""
     backend = BACKENDS[result.backend]
@@ -115,33 +135,71 @@ class Plans:
         return self.task.model
 
 
-def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True) -> Plans:
+def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check: bool = False) -> Plans:
     """Run both planners on ``task`` (goal: from :func:`~hatopt.checks.diagnose.precheck`) and verify
-    both; with ``judge_baseline=False`` the baseline only warm-starts the optimiser (sweeps)."""
+    both; with ``judge_baseline=False`` the baseline only warm-starts the optimiser (sweeps);
+    with ``check`` the optimum is re-solved on twice its mesh with another scheme
+    (``extra["optimality_check"]``, see ``planners.optimality``)."""
     problem = task.problem
     duration, shortest_quintic = baseline_duration(task, goal)
     baseline = plan_baseline(task, goal, duration)
     constraint = path_constraint(task)
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
+    chosen = _best_start(task, goal, baseline, duration, constraint, on_iteration, extra)
     if problem.refine is not None:
         refine = problem.refine
-        refined = solve_refined(task, baseline.trajectory, refine.tolerance, refine.max_rounds,
-                                refine.max_intervals, on_iteration, constraint)
+        stage("refining the mesh")
+        refined = solve_refined(task, chosen.trajectory, refine.tolerance, refine.max_rounds,
+                                refine.max_intervals, on_iteration, constraint, first=chosen)
         result = refined.result
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
-                               "rounds": refined.history}
+                               "rounds": refined.history, "intervals": len(refined.fractions)}
     else:
-        result = transcribe_and_solve(task, baseline.trajectory, on_iteration, path_constraint=constraint)
+        result = chosen
 
     baseline_verdict = verify(task, baseline.trajectory) if judge_baseline else None
     verdict = verify(task, result.trajectory, solver_outcome(result))
     if task.free_time:
         extra["minimum_time"] = minimum_time_summary(result, shortest_quintic)
+    # what the optimum is made of: each term's value (own units), weight, scale and share
+    extra["objective"] = {"value": result.objective, "terms": result.terms}
+    extra["optimum"] = {"solver_residuals": solver_residuals(result.stats),
+                        "active_limits": active_limits(task, result.trajectory)}
+    if check:
+        stage("checking the optimum on twice the mesh with Radau 3")
+        extra["optimality_check"] = optimality_check(task, result, constraint)
     return Plans(task, baseline, result, baseline_verdict, verdict, extra)
 
 
+def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, constraint, on_iteration,
+                extra: dict) -> CollocationResult:
+    """The optimum from the baseline's quintic and, with ``multistart``, from every other warm
+    start (``planners.multistart``), all on the file's mesh and with the baseline's scales; the
+    best converged one (the first start when none converges). Every start's row goes to
+    ``extra["multistart"]``."""
+    began = time.perf_counter()
+    first = transcribe_and_solve(task, baseline.trajectory, on_iteration, path_constraint=constraint)
+    starts = warm_starts(task, goal)
+    outcomes = [StartOutcome(starts[0], first, time.perf_counter() - began)]
+    if len(starts) > 1:
+        stage(f"solving from {len(starts) - 1} more warm starts")
+        parallel = first.solve_time_s > first.build_time_s + WORKER_STARTUP_S
+        outcomes += solve_starts(task, starts[1:], duration, constraint, first.scales,
+                                 on_start=lambda label: stage(f"warm start done: {label}"), parallel=parallel)
+    winner = best(outcomes) or outcomes[0]
+    if task.problem.multistart is not None:
+        objectives = [float(o.result.objective) for o in outcomes if o.converged]
+        extra["multistart"] = {
+            "starts": [o.summary() | {"chosen": o is winner} for o in outcomes],
+            "chosen": winner.start.label,
+            "spread": (max(objectives) / min(objectives) - 1) if len(objectives) > 1 and min(objectives) > 0
+            else 0.0,
+        }
+    return winner.result
+
+
 def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True,
-                  on_stage=None) -> Outcome:
+                  on_stage=None, check: bool = False) -> Outcome:
     """Plan ``problem`` with both planners, verify both, write everything to ``out_dir/NAME``:
     :func:`hatopt.api.solve`, then :meth:`~hatopt.api.Result.save`. Refuses (OutputCollision,
     before solving, nothing written) a folder holding the results of another source file."""
@@ -150,7 +208,7 @@ def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=Non
 
     folder = Path(out_dir) / problem.name
     check_destination(folder, source)
-    result = solve(problem, on_iteration, source=source, on_stage=on_stage)
+    result = solve(problem, on_iteration, source=source, on_stage=on_stage, check=check)
     files = result.save(folder, plots=plots, on_stage=on_stage)
     return Outcome(result.report, folder, files, result.timings, result)
 

@@ -188,9 +188,18 @@ def limit_violations(kind: str, unit: str, times, values, lower, upper, rel_tol:
     return messages
 
 
-def _integral(times: np.ndarray, values: np.ndarray) -> float:
-    """Trapezoidal integral over a dense grid (accurate to the sampling of the plan)."""
-    return float(np.sum(np.diff(times) * (values[1:] + values[:-1]) / 2))
+def _effort(trajectory: Trajectory, times: np.ndarray) -> float:
+    """∫ Σ τ² dt of the plan's own torque curve: 3-point Gauss–Legendre on every step of the
+    dense grid: exact for torques polynomial of degree ≤ 2 on each step (Hermite–Simpson's),
+    error O(step⁶) for smooth ones (the quintic's RNEA torque). The trapezoidal rule it
+    replaces read the effort of a hard 3R plan 7e-5 high."""
+    nodes, weights = np.polynomial.legendre.leggauss(3)
+    steps = np.diff(times)
+    keep = steps > 0
+    left, steps = times[:-1][keep], steps[keep]
+    points = (left[:, None] + steps[:, None] * (nodes + 1) / 2).ravel()
+    tau = trajectory.sample(points)["tau"].reshape(len(steps), len(nodes), -1)
+    return float(np.sum(steps[:, None] / 2 * weights * np.sum(tau**2, axis=2)))
 
 
 def clearance_violations(task: Task, trajectory: Trajectory) -> tuple[float | None, list[str]]:
@@ -287,7 +296,7 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
         feasible=not violations,
         violations=violations,
         duration_s=trajectory.duration,
-        effort=_integral(times, np.sum(samples["tau"] ** 2, axis=1)),
+        effort=_effort(trajectory, times),
         peak_torque=np.max(np.abs(samples["tau"]), axis=0).tolist(),
         torque_limit=tau_max.tolist(),
         peak_velocity=np.max(np.abs(samples["v"]), axis=0).tolist(),

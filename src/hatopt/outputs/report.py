@@ -149,6 +149,48 @@ FIGURE_TITLES = {"workspace.png": "valid workspace", "joints.png": "joint angles
                  "path3d.png": "the gripper's path in 3-D", "animation.gif": "animation"}
 
 
+def _optimum_lines(report: dict) -> list[str]:
+    """The report.md sections on the optimum: its terms, every warm start, the solver's
+    residuals, the limits it rides and the optimality check."""
+    from hatopt.checks.active import describe
+
+    lines = []
+    objective = report.get("objective")
+    if objective and objective.get("terms"):
+        parts = ", ".join(f"{name} {term['value']:.6g} ({term['share']:.1%} of the optimum)"
+                          for name, term in objective["terms"].items())
+        lines += [f"**Objective** {objective['value']:.6g}: {parts}.", ""]
+    multistart = report.get("multistart")
+    if multistart:
+        lines += [f"**Warm starts** ({len(multistart['starts'])}; kept: {multistart['chosen']}, spread of the "
+                  f"converged optima {multistart['spread']:.2%}):", "",
+                  "| start | status | objective | effort | duration (s) | iterations |", "|---|---|---|---|---|---|"]
+        for row in multistart["starts"]:
+            mark = " **(kept)**" if row.get("chosen") else ""
+            lines.append(f"| {row['start']}{mark} | {row['status']} | {_fmt(row.get('objective'), '.6g')} "
+                         f"| {_fmt(row.get('effort'), '.6g')} | {_fmt(row.get('duration_s'), '.4g')} "
+                         f"| {_fmt(row.get('iterations'), 'd')} |")
+        lines.append("")
+    optimum = report.get("optimum")
+    if optimum:
+        residuals = optimum.get("solver_residuals")
+        if residuals:
+            lines += [f"**KKT residuals** at the solver's last iterate: primal infeasibility "
+                      f"{residuals['primal_infeasibility']:.1e}, dual infeasibility "
+                      f"{residuals['dual_infeasibility']:.1e}, barrier parameter {residuals['barrier']:.1e}.", ""]
+        active = describe(optimum.get("active_limits", []))
+        lines += (["**Active limits** (the optimum rides them):", ""] + [f"- {line}" for line in active]
+                  if active else ["**Active limits:** none; no position, velocity or torque limit is reached."])
+        lines.append("")
+    check = report.get("optimality_check")
+    if check:
+        lines += [f"**Optimality check:** re-solved on {check['intervals']} intervals with {check['scheme']} "
+                  f"({check['status']}): {check['figure']} {check['check']:.6g} against {check['plan']:.6g}, "
+                  f"{check['relative_difference']:.3%} apart ({'agrees' if check['agrees'] else '**does not agree**'} "
+                  f"within {check['tolerance']:.1%}).", ""]
+    return lines
+
+
 def markdown(report: dict, figures=()) -> str:
     """The report as a Markdown page: one row per planner, then the violations, then ``figures``
     (file names in the same folder) embedded."""
@@ -199,6 +241,7 @@ def markdown(report: dict, figures=()) -> str:
         lines += [f"| {r['round']} | {r['intervals']} | {r['max_estimate']:.3g} | {r['solver_status']} "
                   f"| {r['iterations']} |" for r in refinement["rounds"]]
         lines.append("")
+    lines += _optimum_lines(report)
     for note in report.get("notes", []):
         lines.append(f"> {note}")
         lines.append("")

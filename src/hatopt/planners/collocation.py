@@ -22,11 +22,13 @@ Obstacle clearance, when the problem has a scene, is a path constraint at every 
 Torques stay expressions rather than extra variables: as fast on the 3R arm with a quarter
 fewer variables, and a better optimum on the 7-joint arm (measured: docs/measurements.md).
 
-The objective is a weighted sum of named terms integrated by the scheme's quadrature
-(effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T), each divided by its value on the
-baseline so that weights are dimensionless. The goal pose, a fixed duration, the weights
-and the scales are NLP parameters (see ``_declare_parameters``). The solver is warm-started
-from the baseline (or, when refining, from the previous mesh's plan).
+The objective is the weighted sum of the named terms the file asks for, integrated exactly
+on the plan's own polynomials (effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T), each
+divided by its value on the baseline so that weights are dimensionless; no term is added
+behind the file's back. Minimum time is T plus a bounded regulariser whose scales come from
+the limits (see ``Transcription._objective`` and ``docs/objective.md``). The goal pose, a
+fixed duration, the weights and the scales are NLP parameters (see ``_declare_parameters``).
+The solver is warm-started from the baseline (or, when refining, from the previous mesh's plan).
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ class CollocationResult:
     build_time_s: float  # the transcription and the solver's build
     constraint_violations: list[str] = field(default_factory=list)
     scales: dict = field(default_factory=dict)  # the cost terms' normalisers (see Transcription._objective)
+    terms: dict = field(default_factory=dict)  # per cost term at the plan: value, weight, scale, share (term_values)
 
     success = property(lambda self: self.solution.success)
     status = property(lambda self: self.solution.status)
@@ -270,47 +273,98 @@ class Transcription:
         return self.vector
 
     def _objective(self, scales: dict | None):
-        # each cost term is divided by its value on the baseline (the first warm start), so the
-        # weights compare terms in proportion to the textbook motion whatever the units and
-        # limits; later solves of the same problem (mesh refinement) reuse those scales
+        """The objective the file states, and nothing else (see ``docs/objective.md``).
+
+        Fixed duration: Σ weight · term / scale, each term divided by its value on the baseline
+        (the first warm start; later solves of the same problem, mesh refinement, reuse those
+        scales). With one term, the scale is a constant factor and leaves the argmin alone;
+        with several, the weights compare terms in proportion to the textbook motion.
+
+        Free duration (minimum time): T + ε Σ weight · term / scale with ε =
+        ``free_time_regulariser`` and scales from the limits, not from a baseline: effort by
+        Σ τmax², power by Σ (τmax vmax)². The limits hold everywhere on the interpolants (the
+        Bernstein bounds), so each of these integrals is at most T, the objective lies in
+        [T, T (1 + ε (w_effort + w_power))], and the minimiser's T exceeds the pure minimum time
+        T* by at most that factor (0.1 % with the defaults) whatever the baseline, the duration
+        bounds or the units. Jerk has no such bound; a positive jerk weight with a free duration
+        keeps the baseline's scale and is a real trade-off (report.json gives its share). The
+        whole objective is divided by the warm start's duration, a constant (conditioning only).
+        """
         terms = self.cost_terms()
         weights = self.problem.objective.model_dump()
-        if self.free_time:  # minimum time: T, plus the other terms scaled down as a regulariser
-            weights = {name: value * weights["free_time_regulariser"] for name, value in weights.items()}
-            weights["time"] = 1.0
+        regulariser = weights.pop("free_time_regulariser")
         if scales is None:
             at_guess = ca.Function("terms", [self.variables(), self.parameters()], list(terms.values()))(
                 self.initial_guess(), self.parameter_values())
             scales = {name: max(float(value), 1e-12) for name, value in zip(terms, at_guess)}
-        self.scales = scales
+            if self.free_time:
+                scales.update(self._limit_scales(scales["time"]))
+        if self.free_time:
+            weights = {name: value * regulariser for name, value in weights.items()}
+            weights["time"] = 1.0
+        self.scales, self.weights = scales, weights
         present = [name for name in terms if weights.get(name)]  # which terms exist is structure; their weights are data
         self.P["weights"], self.P_value["weights"] = ca.SX.sym("weights", len(present)), [weights[k] for k in present]
         self.P["scales"], self.P_value["scales"] = ca.SX.sym("scales", len(present)), [scales[k] for k in present]
+        self.terms = terms
         self.objective = sum(self.P["weights"][i] * terms[name] / self.P["scales"][i] for i, name in enumerate(present))
+
+    def _limit_scales(self, duration: float) -> dict:
+        """Minimum-time scales of effort and power: their largest possible value per second under
+        the limits, times a constant duration (see :meth:`_objective`). A joint without a finite
+        limit leaves the baseline's scale in place."""
+        tau_max = np.asarray(self.model.effortLimit, float)
+        v_max = np.asarray(self.model.velocityLimit, float)
+        bounds = {"effort": np.sum(tau_max**2), "power": np.sum((tau_max * v_max) ** 2)}
+        return {name: duration * float(bound) for name, bound in bounds.items() if np.isfinite(bound) and bound > 0}
+
+    def term_values(self, x: np.ndarray) -> dict:
+        """Each cost term at a point: its value (in its own units), weight, scale, its part of
+        the objective (weight · value / scale) and that part's share of the objective."""
+        values = ca.Function("terms", [self.variables(), self.parameters()], list(self.terms.values()))(
+            x, self.parameter_values())
+        out = {}
+        for name, value in zip(self.terms, values):
+            weight = float(self.weights.get(name, 0.0))
+            if weight:
+                out[name] = {"value": float(value), "weight": weight, "scale": float(self.scales[name]),
+                             "contribution": weight * float(value) / float(self.scales[name])}
+        total = sum(term["contribution"] for term in out.values())
+        for term in out.values():
+            term["share"] = term["contribution"] / total if total else 0.0
+        return out
 
     def initial_guess(self) -> np.ndarray:
         return self.x0
 
     def cost_terms(self) -> dict:
-        """The named integrals by the scheme's quadrature: effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T."""
-        weights = self.scheme.weights
-        h_row = self.H[0, :]
+        """The named integrals, each exact on the plan's own polynomials (the curves the verifier
+        integrates and reports): effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², and time T.
 
-        def quadrature(values):
-            return sum(weights[i] * ca.sum2(h_row * ca.sum1(value**2)) for i, value in enumerate(values) if weights[i])
-
-        a_coefs = self.polys["a"]
-        # jerk = (da/ds) / h; ∫ jerk² dt = Σ_k ∫_0^1 (da/ds)² ds / h_k, exact by Gauss–Legendre
-        degree = len(a_coefs) - 1
-        jerk = 0
-        if degree >= 1:
-            nodes, gauss_w = np.polynomial.legendre.leggauss(degree)
-            for s, wg in zip((nodes + 1) / 2, gauss_w / 2):
-                slope = sum(p * a_coefs[p] * s ** (p - 1) for p in range(1, degree + 1))
-                jerk += wg * ca.sum2(ca.sum1(slope**2) / h_row)
-        power = [tau * v for tau, v in zip(self.local_tau, self.v)]
-        return {"effort": quadrature(self.local_tau), "power": quadrature(power), "jerk": jerk,
+        By Gauss–Legendre with enough points for the integrand's degree (for Hermite–Simpson τ is
+        quadratic, τ² quartic: 3 points). The scheme's own quadrature (Simpson) is exact only to
+        degree 3; on τ² it reads (τ_k - 2 τ_m + τ_k+1)² h / 30 more than the plan's effort, so its
+        minimiser is not quite the stated optimum (0.05 % on hat_3r at 50 intervals).
+        """
+        polys = self.polys
+        a_coefs = polys["a"]
+        slope = [p * a_coefs[p] for p in range(1, len(a_coefs))]  # da/ds; jerk = (da/ds) / h
+        power = _product(polys["tau"], polys["v"])
+        return {"effort": self._integral(polys["tau"]), "power": self._integral(power),
+                "jerk": self._integral(slope, power_of_h=-1) if slope else ca.DM(0),
                 "time": self.T if self.free_time else ca.DM(0)}
+
+    def _integral(self, coefs: list, power_of_h: int = 1):
+        """Σ over intervals of h^power_of_h ∫_0^1 Σ_joints p(s)² ds, exactly (Gauss–Legendre), for
+        the polynomial p with monomial coefficients ``coefs`` ((n x N) each)."""
+        points = len(coefs)  # p² has degree 2 (len - 1); Gauss with `points` nodes is exact to 2 points - 1
+        nodes, weights = np.polynomial.legendre.leggauss(points)
+        h_row = self.H[0, :] ** power_of_h
+        total = 0
+        for s, w in zip((nodes + 1) / 2, weights / 2):
+            value = sum(c * s**p for p, c in enumerate(coefs))
+            total += w * ca.sum2(h_row * ca.sum1(value**2))
+        return total
 
     def constraints(self):
         g = ca.vertcat(*[ca.vec(b.expr) for b in self.blocks])
@@ -361,6 +415,15 @@ class Transcription:
         return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
 
 
+def _product(a: list, b: list) -> list:
+    """Monomial coefficients of the product of two polynomials given by their coefficients."""
+    out = [0] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] = out[i + j] + x * y
+    return out
+
+
 def transcribe_and_solve(
     task: Task,
     warm_start: Trajectory,
@@ -387,4 +450,5 @@ def transcribe_and_solve(
         build_time_s=transcription_time + sol.build_time_s,
         constraint_violations=violations,
         scales=nlp.scales,
+        terms=nlp.term_values(sol.x),
     )

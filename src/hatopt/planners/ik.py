@@ -245,7 +245,7 @@ def planar_ik(
 def select_branch(solutions: Sequence[IKSolution], q_start: Sequence[float], rule: str = "closest") -> IKSolution:
     """Pick one IK solution.
 
-    ``rule="closest"``: the solution with the smallest Euclidean joint-space distance
+    ``rule="closest"`` (or ``"best"``, which the optimiser's multi-start reads as "all of them"): the solution with the smallest Euclidean joint-space distance
     ``||q - q_start||_2`` (raw difference, no 2 pi wrapping: the joints have to travel
     those angles within their limits); ties go to the earlier solution (elbow-up first).
 
@@ -255,7 +255,7 @@ def select_branch(solutions: Sequence[IKSolution], q_start: Sequence[float], rul
     """
     if not solutions:
         raise ValueError("no IK solutions to select from")
-    if rule == "closest":
+    if rule in ("closest", "best"):  # "best": the optimiser explores every branch, the baseline the closest
         q0 = np.asarray(q_start, dtype=float).ravel()
         if q0.shape != solutions[0].q.shape:
             raise ValueError(f"q_start has {q0.size} joints, the solutions have {solutions[0].q.size}")

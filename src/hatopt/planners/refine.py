@@ -34,15 +34,36 @@ class Refinement:
     history: list[dict] = field(default_factory=list)
 
 
+def _adaptive_barrier(task: Task) -> Task:
+    """The task with Ipopt's adaptive barrier strategy, unless the file chose one."""
+    solver = task.problem.solver
+    if solver.backend != "ipopt" or "mu_strategy" in solver.ipopt:
+        return task
+    ipopt = {**solver.ipopt, "mu_strategy": "adaptive"}
+    return task.with_problem(task.problem.model_copy(update={"solver": solver.model_copy(update={"ipopt": ipopt})}))
+
+
 def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_rounds: int, max_intervals: int,
-                  on_iteration=None, path_constraint: PathConstraint | None = None) -> Refinement:
-    """Solve, estimate, split the intervals above ``tolerance``, repeat (see the module docstring)."""
+                  on_iteration=None, path_constraint: PathConstraint | None = None,
+                  first: CollocationResult | None = None) -> Refinement:
+    """Solve, estimate, split the intervals above ``tolerance``, repeat (see the module docstring).
+
+    ``first``: the solve on the file's uniform mesh when the caller already has it (the
+    multi-start's best); round 0 then only estimates it, and later rounds keep its scales."""
     n, model = task.problem.transcription.intervals, task.model
     fractions = np.full(n, 1.0 / n)
     history = []
-    guess, scales = warm_start, None
+    guess, scales = warm_start, (first.scales if first is not None else None)
+    later_rounds = _adaptive_barrier(task)
     for round_ in range(max_rounds + 1):
-        result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales)
+        # later rounds start next to their optimum: Ipopt's adaptive barrier update takes that
+        # start as it is (the monotone one begins at mu_init 0.1 and wanders off it; on
+        # hat_3r_head 13 iterations instead of 939 for the first refined mesh, docs/objective.md)
+        round_task = task if round_ == 0 else later_rounds
+        if round_ == 0 and first is not None:
+            result = first
+        else:
+            result = transcribe_and_solve(round_task, guess, on_iteration, fractions, path_constraint, scales)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
         estimate = worst_interval_gaps(model, result.trajectory, task.problem.verify.rk4_step_s)
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),

@@ -8,6 +8,7 @@ from hatopt.problem.schema import (
     FreeDuration,
     Hat,
     LoadedArm,
+    MultiStart,
     Objective,
     PlanarArm,
     PlanarGoal,
@@ -19,6 +20,6 @@ from hatopt.problem.schema import (
 )
 from hatopt.problem.yaml_reader import MAX_FILE_BYTES, ProblemError
 
-__all__ = ["Discretisation", "FixedDuration", "FreeDuration", "Hat", "LoadedArm", "MAX_FILE_BYTES", "Objective",
+__all__ = ["Discretisation", "FixedDuration", "FreeDuration", "Hat", "LoadedArm", "MAX_FILE_BYTES", "MultiStart", "Objective",
            "PlanarArm", "PlanarGoal", "Problem", "ProblemError", "Refine", "Solver", "SpatialGoal", "Verify",
            "load_problem", "parse_problem"]

@@ -255,7 +255,9 @@ class PlanarGoal(Strict):
     frame: Literal["gripper", "hat"] = "gripper"
     position_m: tuple[Finite, Finite]
     orientation_deg: Finite
-    ik_branch: Literal["closest", "elbow-up", "elbow-down"] = "closest"
+    # "best": the baseline takes the branch nearest the start, the optimiser starts from every
+    # admissible branch and keeps the best (see ``multistart``); a named branch is honoured
+    ik_branch: Literal["best", "closest", "elbow-up", "elbow-down"] = "best"
 
     def rotation(self) -> np.ndarray:
         """The goal orientation as a rotation about z."""
@@ -271,7 +273,9 @@ class SpatialGoal(Strict):
     frame: Literal["gripper", "hat"] = "gripper"
     position_m: tuple[Finite, Finite, Finite]
     rpy_deg: tuple[Finite, Finite, Finite]
-    ik_branch: Literal["closest"] = "closest"  # numerical IK: the solution nearest the start
+    # numerical IK: "closest" the solution nearest the start; "best": the baseline takes that one,
+    # the optimiser starts from every distinct solution found and keeps the best (``multistart``)
+    ik_branch: Literal["best", "closest"] = "best"
 
     def rotation(self) -> np.ndarray:
         return pin.rpy.rpyToMatrix(*np.radians(self.rpy_deg))
@@ -319,24 +323,21 @@ class Discretisation(Strict):
 
 
 class Objective(Strict):
-    """Weights of the named cost terms; each integral is divided by its value on the baseline."""
+    """Weights of the named cost terms; each integral is divided by its value on the baseline.
+    All of effort, power and jerk 0 is refused for a fixed duration (Problem checks it); with a
+    free duration it asks for the pure minimum time."""
 
     effort: NonNegative = 1.0  # integral of sum tau_i^2 dt
     power: NonNegative = 0.0  # integral of sum (tau_i v_i)^2 dt, a smooth stand-in for energy
-    # integral of sum (da_i/dt)^2 dt. The small default is a regulariser: without it the
-    # minimum-effort plan lets the accelerations ring between knots and midpoints (a mode
-    # Hermite–Simpson barely sees), which the re-integration check rejects. Its cost in
-    # effort: docs/measurements.md; 0 switches it off.
-    jerk: NonNegative = 1e-4
-    # with ``duration_s: free`` the objective is T (normalised by the baseline's duration) plus
-    # the terms above multiplied by this factor, a small regulariser that makes the optimum unique
-    free_time_regulariser: NonNegative = 1e-2
-
-    @model_validator(mode="after")
-    def _some_cost(self):
-        if self.effort + self.power + self.jerk <= 0:  # a fixed-duration plan needs some cost
-            raise ValueError("at least one objective weight must be positive")
-        return self
+    # integral of sum (da_i/dt)^2 dt: a real cost term, off by default. (It used to default to a
+    # 1e-4 "regulariser"; that moved the minimum-effort optimum by 5-6 % on hat_3r and 80 % on
+    # a 3R arm with weaker motors; see docs/objective.md.)
+    jerk: NonNegative = 0.0
+    # with ``duration_s: free`` the objective is T plus this factor times the terms above, effort
+    # and power normalised by the limits (sum tau_max^2, sum (tau_max v_max)^2) so that each is at
+    # most T: the duration found exceeds the minimum time by at most this factor times
+    # (effort + power weights), 0.1 % by default, whatever the baseline or the duration bounds
+    free_time_regulariser: NonNegative = 1e-3
 
 
 class Verify(Strict):
@@ -348,6 +349,17 @@ class Verify(Strict):
     orientation_tol_rad: Positive = 1e-6
     defect_tol: Positive = 1e-4  # max per-interval re-integration gap in rad or rad/s
     rk4_step_s: Positive = 1e-3
+
+
+class MultiStart(Strict):
+    """Several warm starts on the file's mesh, the best converged optimum kept and refined
+    (see ``planners.multistart``): the quintic to each admissible IK branch, plus perturbed ones."""
+
+    perturbed: Annotated[int, StrictValue(), Field(ge=0, le=32)] = 2  # perturbed quintics
+    # processes, used when a solve takes longer than building the NLP in a fresh process
+    workers: Annotated[int, StrictValue(), Field(ge=1, le=64)] = 2
+    budget_s: Positive = 60.0  # wall time for the starts after the first; later ones are skipped
+    seed: Annotated[int, StrictValue(), Field(ge=0)] = 0  # of the perturbations
 
 
 class Refine(Strict):
@@ -407,7 +419,11 @@ class Problem(Strict):
     objective: Objective = Objective()
     solver: Solver = Solver()
     verify: Verify = Verify()
-    refine: Refine | None = None  # off by default: one solve on the uniform mesh
+    # without the key: refine until the re-integration gate passes (see _default_refinement);
+    # ``refine: false`` (or null): one solve on the file's mesh, whatever the gate says
+    refine: Refine | None = None
+    # several warm starts, the best optimum kept (MultiStart); ``multistart: false``: one start
+    multistart: MultiStart | None = MultiStart()
     scene: Scene | None = None  # obstacles the arm and hat must clear (see ``checks.geometry``); none by default
 
     @model_validator(mode="before")
@@ -422,6 +438,35 @@ class Problem(Strict):
             data["goal"] = (_SpatialGoalInput if spatial else _PlanarGoalInput)(data["goal"])
         if spatial and "hat" not in data:
             data["hat"] = None
+        return data
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_refinement(cls, data):
+        """A file without ``refine`` gets mesh refinement to the gate's own tolerance
+        (``verify.defect_tol``); ``refine: false`` or ``null`` switches it off, ``true`` takes
+        the defaults. The optimum of the stated objective has features narrower than the default
+        mesh (on hat_3r the wrist reaches its velocity limit within 0.03 s of the start, shorter
+        than one of the 50 intervals), which only a finer mesh resolves without a regulariser
+        bending the optimum (docs/objective.md). A plan that already passes the gate on the
+        file's mesh is solved once, as before."""
+        if not isinstance(data, dict):
+            return data
+        if data.get("multistart") is False:
+            data = {**data, "multistart": None}
+        elif data.get("multistart") is True:
+            data = {**data, "multistart": MultiStart()}
+        if "refine" not in data:
+            verify = data.get("verify")
+            tolerance = verify.get("defect_tol") if isinstance(verify, dict) else getattr(verify, "defect_tol", None)
+            if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) \
+                    or not 0 < tolerance < float("inf"):
+                tolerance = Verify.model_fields["defect_tol"].default  # a bad value is reported under verify
+            return {**data, "refine": Refine(tolerance=float(tolerance))}
+        if data["refine"] is False:
+            return {**data, "refine": None}
+        if data["refine"] is True:
+            return {**data, "refine": Refine()}
         return data
 
     @field_validator("name", mode="before")
@@ -441,11 +486,16 @@ class Problem(Strict):
         return self
 
     def _goal_and_duration_issues(self) -> list[Issue]:
-        """The checks every robot type shares: a hat to name as the goal frame, ordered duration bounds."""
+        """The checks every robot type shares: a hat to name as the goal frame, a cost to minimise,
+        ordered duration bounds."""
         issues = []
         if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
             issues.append(Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+        objective = self.objective
+        if self.duration_s != "free" and objective.effort + objective.power + objective.jerk <= 0:
+            issues.append(Issue(("objective", "effort"), "effort, power and jerk weights are all 0: a fixed-duration "
+                                                         "plan needs a cost (duration_s: free minimises T alone)"))
         low, high = self.duration_bounds_s
         if low >= high:
             issues.append(Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "

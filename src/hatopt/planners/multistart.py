@@ -1,0 +1,191 @@
+"""The best of several local optima: the optimiser started from several warm starts.
+
+A minimum-effort problem has several local optima (the arm swings one way or the other, it
+ends in one IK configuration or another), and which one Ipopt returns depends on its warm
+start. :func:`warm_starts` lists the starts the file allows:
+
+* the quintic to every admissible IK solution of the goal (``goal.ik_branch: best``) or to
+  the one the file names (an explicit branch is honoured);
+* ``multistart.perturbed`` perturbed quintics: the quintic plus a smooth bump
+  64 s³(1 − s)³ · δ (zero position, velocity and acceleration change at both ends, so the
+  boundary conditions hold), δ drawn per joint within a fraction of the joint's range.
+
+Every start is solved on the file's mesh with the *same* cost scales (those of the first
+start, the baseline), so the objectives compare. :func:`solve_starts` runs them in parallel
+processes (``multistart.workers``), within ``multistart.budget_s``; starts not begun by then
+are reported as skipped. The caller keeps the best converged one (and refines it).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as futures
+import multiprocessing
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
+from hatopt.task import Task
+from hatopt.trajectory import QuinticTrajectory
+
+PERTURBATION_OF_RANGE = 0.25  # |δ_i| ≤ this fraction of joint i's range (finite limits), else 1 rad
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """One start: a label for the report, the goal configuration and the bump amplitude δ."""
+
+    label: str
+    q_goal: np.ndarray
+    offset: np.ndarray | None = None  # δ per joint, rad; None: the plain quintic
+
+
+class BumpedQuintic(QuinticTrajectory):
+    """The quintic from q0 to q1 plus 64 s³(1 − s)³ · offset: same ends, same rest at both."""
+
+    def __init__(self, model, q0, q1, total_time, offset, intervals: int = 50):
+        super().__init__(model, q0, q1, total_time, intervals)
+        self.offset = np.asarray(offset, float)
+
+    def sample(self, t):
+        out = super().sample(t)
+        T = self.total_time
+        s = np.clip(np.atleast_1d(np.asarray(t, float)) / T, 0.0, 1.0)
+        bump = 64 * s**3 * (1 - s) ** 3
+        d1 = 64 * (3 * s**2 * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2)
+        d2 = 64 * (6 * s * (1 - s) ** 3 - 18 * s**2 * (1 - s) ** 2 + 6 * s**3 * (1 - s))
+        out["q"] = out["q"] + bump[:, None] * self.offset
+        out["v"] = out["v"] + (d1 / T)[:, None] * self.offset
+        out["a"] = out["a"] + (d2 / T**2)[:, None] * self.offset
+        out["tau"] = np.array([pin.rnea(self.model, self._data, q, v, a)
+                               for q, v, a in zip(out["q"], out["v"], out["a"])])
+        return out
+
+
+def warm_starts(task: Task, goal) -> list[WarmStart]:
+    """The starts of the module docstring, the baseline's (the file's branch rule) first."""
+    chosen, solutions = goal
+    settings = task.problem.multistart
+    starts = [WarmStart(f"quintic to {chosen.branch}", chosen.q)]
+    if settings is None:
+        return starts
+    if task.goal.ik_branch == "best":
+        starts += [WarmStart(f"quintic to {s.branch}", s.q) for s in solutions
+                   if not np.allclose(s.q, chosen.q, atol=1e-9)]
+    rng = np.random.default_rng(settings.seed)
+    model = task.model
+    span = np.asarray(model.upperPositionLimit, float) - np.asarray(model.lowerPositionLimit, float)
+    amplitude = np.where(np.isfinite(span), PERTURBATION_OF_RANGE * span, 1.0)
+    goals = list(starts)
+    for i in range(settings.perturbed):
+        base = goals[i % len(goals)]
+        offset = rng.uniform(-1.0, 1.0, size=model.nq) * amplitude
+        starts.append(WarmStart(f"perturbed {i + 1} of the {base.label}", base.q_goal, offset))
+    return starts
+
+
+def start_trajectory(task: Task, start: WarmStart, duration: float):
+    """The warm-start trajectory of ``start`` over ``duration`` seconds."""
+    intervals = task.problem.transcription.intervals
+    if start.offset is None:
+        return QuinticTrajectory(task.model, task.q_start, start.q_goal, duration, intervals=intervals)
+    return BumpedQuintic(task.model, task.q_start, start.q_goal, duration, start.offset, intervals)
+
+
+@dataclass
+class StartOutcome:
+    """How one start ended on the file's mesh (``result`` None when it was not run)."""
+
+    start: WarmStart
+    result: CollocationResult | None
+    wall_s: float = 0.0
+    note: str = ""
+
+    @property
+    def converged(self) -> bool:
+        return self.result is not None and self.result.success
+
+    def summary(self) -> dict:
+        """The report's row: label, status, objective, effort, duration, iterations (the wall
+        time goes to timings.json: it differs from run to run)."""
+        row = {"start": self.start.label}
+        if self.result is None:
+            return {**row, "status": self.note or "not run"}
+        terms = self.result.terms
+        row.update({"status": self.result.status, "converged": self.result.success,
+                    "objective": float(self.result.objective), "iterations": self.result.iterations,
+                    "duration_s": float(self.result.trajectory.duration)})
+        if "effort" in terms:
+            row["effort"] = terms["effort"]["value"]
+        if self.note:
+            row["note"] = self.note
+        return row
+
+
+def _solve_one(task: Task, start: WarmStart, duration: float, path_constraint: PathConstraint | None,
+               scales: dict) -> tuple[CollocationResult, float]:
+    began = time.perf_counter()
+    result = transcribe_and_solve(task, start_trajectory(task, start, duration), None,
+                                  path_constraint=path_constraint, scales=scales)
+    # the iteration record crosses processes trimmed to its last entry (the residuals reported)
+    stats = result.solution.stats
+    if stats.get("iterations"):
+        stats["iterations"] = {key: values[-1:] for key, values in stats["iterations"].items()}
+    return result, time.perf_counter() - began
+
+
+def _solve_in_worker(problem, start: WarmStart, duration: float, scales: dict):
+    """A worker process: resolve the task again (models are rebuilt, not pickled) and solve."""
+    from hatopt.pipeline import path_constraint
+    from hatopt.task import resolve
+
+    task = resolve(problem)
+    return _solve_one(task, start, duration, path_constraint(task), scales)
+
+
+def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_constraint: PathConstraint | None,
+                 scales: dict, on_start=None, parallel: bool = True) -> list[StartOutcome]:
+    """Solve every start (the first is already solved by the caller and not in ``starts``) on
+    the file's mesh with ``scales``, in ``multistart.workers`` processes (in this one when
+    ``parallel`` is false), within the budget."""
+    settings = task.problem.multistart
+    deadline = time.monotonic() + settings.budget_s
+    workers = max(1, min(settings.workers, len(starts), multiprocessing.cpu_count())) if parallel else 1
+    outcomes = [StartOutcome(s, None) for s in starts]
+    if workers == 1:
+        for outcome in outcomes:
+            if time.monotonic() > deadline:
+                outcome.note = f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
+                continue
+            if on_start:
+                on_start(outcome.start.label)
+            outcome.result, outcome.wall_s = _solve_one(task, outcome.start, duration, path_constraint, scales)
+        return outcomes
+    context = multiprocessing.get_context("spawn")  # CasADi and OpenMP are not fork-safe
+    with futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        pending = {pool.submit(_solve_in_worker, task.problem, o.start, duration, scales): o for o in outcomes}
+        try:
+            for future in futures.as_completed(pending, timeout=max(0.0, deadline - time.monotonic())):
+                outcome = pending[future]
+                try:
+                    outcome.result, outcome.wall_s = future.result()
+                except Exception as error:  # a start that crashes its worker is one failed start
+                    outcome.note = f"failed: {type(error).__name__}: {error}"
+                if on_start:
+                    on_start(outcome.start.label)
+        except futures.TimeoutError:
+            for future, outcome in pending.items():
+                if not future.done():
+                    future.cancel()
+                    outcome.note = f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()  # a running solve past the budget is abandoned
+    return outcomes
+
+
+def best(outcomes: list[StartOutcome]) -> StartOutcome | None:
+    """The converged start of least objective (ties: the earlier start), or None."""
+    converged = [o for o in outcomes if o.converged]
+    return min(converged, key=lambda o: float(o.result.objective)) if converged else None

@@ -1,0 +1,112 @@
+"""The multi-start keeps the best of several local optima (planners/multistart.py).
+
+The reference problem: a 2R arm swinging in a horizontal plane from q = (0°, 120°) to the
+point (0.5, 0) m. Its goal has two IK solutions within the limits; the one nearest the start
+in joint space (elbow-down, the baseline's) leads to an optimum of effort 0.042, the other
+(elbow-up) to one of 0.012 (each measured alone with its branch named in the file).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hatopt import pipeline
+from hatopt.checks.diagnose import precheck
+from hatopt.pipeline import plan
+from hatopt.planners import multistart
+from hatopt.problem import Problem
+from hatopt.task import resolve
+
+
+def two_optima(ik_branch: str, multistart=None, **updates) -> Problem:
+    data = {
+        "name": "two_optima",
+        "robot": {"link_lengths_m": [0.4, 0.3], "link_masses_kg": [1.0, 0.75], "gravity_m_s2": [0, 0, -9.81],
+                  "joint_limits": {"lower_deg": -170, "upper_deg": 170, "velocity_rad_s": 10.0, "torque_Nm": 10.0}},
+        "hat": None, "start": {"q_deg": [0.0, 120.0]},
+        "goal": {"position_m": [0.5, 0.0], "orientation_deg": 0.0, "ik_branch": ik_branch},
+        "duration_s": 1.5, "transcription": {"intervals": 30}, **updates}
+    if multistart is not None:
+        data["multistart"] = multistart
+    return Problem.model_validate(data)
+
+
+def _effort(problem: Problem) -> tuple[float, object]:
+    task = resolve(problem)
+    plans = plan(task, precheck(task), judge_baseline=False)
+    assert plans.result.success and plans.verdict.feasible, plans.verdict.violations
+    return plans.verdict.effort, plans
+
+
+@pytest.fixture(scope="module")
+def branch_optima() -> dict:
+    """Each branch's optimum alone: one start, the branch named in the file."""
+    return {branch: _effort(two_optima(branch, multistart=False))[0] for branch in ("elbow-up", "elbow-down")}
+
+
+def test_the_two_branches_are_distinct_local_optima(branch_optima):
+    assert branch_optima["elbow-down"] > 3 * branch_optima["elbow-up"]  # measured 0.0416 vs 0.0121
+
+
+@pytest.mark.parametrize("order", ["as listed", "reversed"])
+def test_the_better_optimum_is_returned_whatever_the_start_order(order, branch_optima, monkeypatch):
+    if order == "reversed":
+        listed = pipeline.warm_starts
+        monkeypatch.setattr(pipeline, "warm_starts", lambda task, goal: listed(task, goal)[::-1])
+    effort, plans = _effort(two_optima("best", multistart={"perturbed": 1}))
+    assert effort == pytest.approx(branch_optima["elbow-up"], rel=1e-6)
+    rows = plans.extra["multistart"]["starts"]
+    assert len(rows) == 3 and sum(row["chosen"] for row in rows) == 1
+    chosen = next(row for row in rows if row["chosen"])
+    assert chosen["objective"] == min(row["objective"] for row in rows if row["converged"])
+    assert plans.extra["multistart"]["spread"] > 1.0  # the report shows how far apart the optima are
+    # the baseline keeps the tutorial's rule: the branch nearest the start
+    assert plans.baseline.goal_solution.branch == "elbow-down"
+
+
+def test_a_named_branch_is_honoured(branch_optima):
+    effort, plans = _effort(two_optima("elbow-down", multistart={"perturbed": 0}))
+    assert effort == pytest.approx(branch_optima["elbow-down"], rel=1e-6)
+    assert [row["start"] for row in plans.extra["multistart"]["starts"]] == ["quintic to elbow-down"]
+
+
+def test_parallel_starts_give_the_serial_results():
+    task = resolve(two_optima("best", multistart={"perturbed": 1, "workers": 2}))
+    goal = precheck(task)
+    starts = multistart.warm_starts(task, goal)
+    first = pipeline.transcribe_and_solve(task, multistart.start_trajectory(task, starts[0], 1.5))
+    serial = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=False)
+    parallel = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True)
+    assert [o.start.label for o in parallel] == [o.start.label for o in serial]
+    for a, b in zip(serial, parallel):
+        assert a.converged and b.converged
+        assert b.result.objective == pytest.approx(a.result.objective, rel=1e-9)
+
+
+def test_a_budget_of_zero_skips_the_further_starts():
+    task = resolve(two_optima("best", multistart={"perturbed": 1, "budget_s": 1e-9}))
+    goal = precheck(task)
+    starts = multistart.warm_starts(task, goal)
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, {}, parallel=False)
+    assert all(o.result is None and o.summary()["status"].startswith("skipped") for o in outcomes)
+
+
+def test_a_perturbed_start_keeps_the_boundary_conditions_and_its_derivatives():
+    task = resolve(two_optima("best"))
+    goal = precheck(task)
+    start = multistart.warm_starts(task, goal)[-1]
+    assert start.offset is not None and np.any(start.offset != 0)
+    trajectory = multistart.start_trajectory(task, start, 1.5)
+    ends = trajectory.sample(np.array([0.0, 1.5]))
+    np.testing.assert_allclose(ends["q"], [task.q_start, start.q_goal], atol=1e-12)
+    np.testing.assert_allclose(ends["v"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ends["a"], 0.0, atol=1e-12)
+    t, dt = np.linspace(0.1, 1.4, 7), 1e-6  # v and a are the derivatives of q and v (central differences)
+    s, ahead, behind = trajectory.sample(t), trajectory.sample(t + dt), trajectory.sample(t - dt)
+    np.testing.assert_allclose((ahead["q"] - behind["q"]) / (2 * dt), s["v"], atol=1e-6)
+    np.testing.assert_allclose((ahead["v"] - behind["v"]) / (2 * dt), s["a"], atol=1e-5)
+    data = task.model.createData()
+    for q, v, a, tau in zip(s["q"], s["v"], s["a"], s["tau"]):
+        np.testing.assert_allclose(pin.rnea(task.model, data, q, v, a), tau, atol=1e-12)
