@@ -33,6 +33,8 @@ The solver is warm-started from the baseline (or, when refining, from the previo
 
 from __future__ import annotations
 
+import dataclasses
+
 import time
 from dataclasses import dataclass, field
 
@@ -49,11 +51,21 @@ from hatopt.trajectory import PolynomialTrajectory, Trajectory
 @dataclass(frozen=True)
 class PathConstraint:
     """Constraints g(q) >= lower at every node (obstacle clearance): a CasADi function of q, its
-    rows' names, and the lower bound (which carries a guard for what happens between the nodes)."""
+    rows' names, and the lower bound (which carries a guard for what happens between the nodes).
+
+    ``active`` (rows x nodes, bool) imposes only those (row, node) pairs; None imposes all
+    (see ``planners.lazy`` for how the pairs are chosen and why the result is the same)."""
 
     function: object
     names: list[str]
     lower: float
+    active: np.ndarray | None = None
+    lazy: bool = True  # with active None: choose the rows lazily (planners.lazy); False imposes all
+
+    def values(self, Q: np.ndarray) -> np.ndarray:
+        """g at the configurations ``Q`` (n x k): (rows x k)."""
+        Q = np.atleast_2d(np.asarray(Q, float))
+        return np.asarray(self.function.map(Q.shape[1])(Q)).reshape(len(self.names), Q.shape[1])
 
 
 @dataclass
@@ -67,6 +79,7 @@ class CollocationResult:
     constraint_violations: list[str] = field(default_factory=list)
     scales: dict = field(default_factory=dict)  # the cost terms' normalisers (see Transcription._objective)
     terms: dict = field(default_factory=dict)  # per cost term at the plan: value, weight, scale, share (term_values)
+    clearance_rows: dict | None = None  # lazy clearance: rows imposed, rows in all, solves (planners.lazy)
 
     success = property(lambda self: self.solution.success)
     status = property(lambda self: self.solution.status)
@@ -105,6 +118,7 @@ class _Block:
     unit: str
     columns: str  # "node" or "interval"
     column_numbers: np.ndarray | None = None  # global node/interval index of each column, if not 0, 1, ...
+    row_names: list[str] | None = None  # what each row is, where "joint i" is not (clearance pairs)
 
     @property
     def size(self) -> int:
@@ -206,8 +220,20 @@ class Transcription:
         happens between the nodes, which the verifier checks densely)."""
         names = constraint.names
         self.path_constraint_names = names
-        bound = (np.full(len(names), constraint.lower), np.full(len(names), np.inf))
-        self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), *bound, "m", "node"))
+        if constraint.active is None:
+            bound = (np.full(len(names), constraint.lower), np.full(len(names), np.inf))
+            self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), *bound, "m", "node",
+                                      row_names=names))
+            return
+        at_node = {}  # g at each node that carries an imposed row, built once per node
+        for row in np.flatnonzero(constraint.active.any(axis=1)):
+            nodes = np.flatnonzero(constraint.active[row])
+            for k in nodes:
+                if k not in at_node:
+                    at_node[k] = constraint.function(self.Q[:, int(k)])
+            expr = ca.horzcat(*[at_node[k][int(row)] for k in nodes])
+            self.blocks.append(_Block("clearance", expr, np.array([constraint.lower]), np.array([np.inf]), "m", "node",
+                                      nodes, row_names=[names[row]]))
 
     def dynamic_nodes(self) -> list[int]:
         """Global node indices that carry an acceleration and a torque."""
@@ -258,10 +284,7 @@ class Transcription:
 
     def node_times(self, duration: float) -> np.ndarray:
         """Times of every node for a given duration."""
-        knots = self.knot_times(duration)
-        h = np.diff(knots)
-        inner = (knots[:-1, None] + h[:, None] * self.scheme.points[None, :-1]).ravel()
-        return np.concatenate([inner, knots[-1:]])
+        return mesh_node_times(self.scheme, self.fractions, duration)
 
     def _warm_start(self, warm_start: Trajectory):
         guess = warm_start.sample(self.node_times(warm_start.duration))
@@ -400,9 +423,9 @@ class Transcription:
         return messages
 
     def _component_name(self, block, row):
-        if block.name == "final pose":
-            return (("x", "y", "orientation") if block.size <= 3 else ("x", "y", "z", "rx", "ry", "rz"))[row]
-        return self.path_constraint_names[row]
+        if block.row_names is not None:
+            return block.row_names[row]
+        return (("x", "y", "orientation") if block.size <= 3 else ("x", "y", "z", "rx", "ry", "rz"))[row]
 
     def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:
         """The plan at a point of the NLP, as the polynomials the scheme implies."""
@@ -413,6 +436,15 @@ class Transcription:
         tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))
         knots = self.knot_times(duration)
         return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
+
+
+def mesh_node_times(scheme: Scheme, fractions: np.ndarray, duration: float) -> np.ndarray:
+    """Times of every node of a mesh (interval ``fractions`` of ``duration``) for ``scheme``."""
+    fractions = np.asarray(fractions, float) / np.sum(fractions)
+    knots = np.concatenate([[0.0], np.cumsum(fractions)]) * duration
+    h = np.diff(knots)
+    inner = (knots[:-1, None] + h[:, None] * scheme.points[None, :-1]).ravel()
+    return np.concatenate([inner, knots[-1:]])
 
 
 def _product(a: list, b: list) -> list:
@@ -439,16 +471,42 @@ def transcribe_and_solve(
     if fractions is None:
         fractions = np.full(settings.intervals, 1.0 / settings.intervals)
     backend = BACKENDS[solver.backend]
-    nlp = Transcription(task, scheme, fractions, warm_start, path_constraint, scales, backend.layout)
-    transcription_time = time.perf_counter() - t_build
-    sol = solve_nlp(nlp, backend, solver.max_iter, getattr(solver, backend.name), on_iteration, solver.compile)
+    options = getattr(solver, backend.name)
+    constraint = path_constraint
+    lazy = constraint is not None and constraint.active is None and constraint.lazy
+    if lazy:  # only the clearance rows that can bind (planners.lazy); more are added if violated
+        from hatopt.planners import lazy as rows
+
+        constraint = rows.initial_rows(path_constraint, warm_start.sample(
+            mesh_node_times(scheme, fractions, warm_start.duration))["q"].T)
+    spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
+    for round_ in range(1, 100):
+        nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout)
+        spent["build"] += time.perf_counter() - t_build
+        sol = solve_nlp(nlp, backend, solver.max_iter, options, on_iteration, solver.compile)
+        spent["build"] += sol.build_time_s
+        spent["solve"] += sol.solve_time_s
+        spent["iterations"] += sol.iterations
+        trajectory = nlp.trajectory(sol.x)
+        if not lazy or not sol.success:
+            break
+        missing = rows.missing_rows(constraint, trajectory.sample(nlp.node_times(trajectory.duration))["q"].T)
+        if not missing.any():
+            break
+        constraint = rows.with_rows(constraint, missing, round_)
+        warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
+    if round_ > 1:  # the effort of every round, not only the last
+        sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6)
     return CollocationResult(
-        trajectory=nlp.trajectory(sol.x),
+        trajectory=trajectory,
         solution=sol,
         backend=backend.name,
-        build_time_s=transcription_time + sol.build_time_s,
+        build_time_s=spent["build"],
         constraint_violations=violations,
         scales=nlp.scales,
+        clearance_rows=None if constraint is None else {
+            "imposed": int(constraint.active.sum()) if constraint.active is not None else len(constraint.names) * nlp.nodes,
+            "total": len(constraint.names) * nlp.nodes, "solves": round_},
         terms=nlp.term_values(sol.x),
     )

@@ -1,0 +1,55 @@
+"""Clearance constraints imposed lazily: only the (pair, node) rows that can bind.
+
+A scene gives one smooth clearance row per (body, obstacle feature) and node: on hat_3r_head
+54 rows x 101 nodes, most of them metres from binding. Their Hessian is what makes that NLP
+expensive (5 M instructions; a 14 s build, 60 ms an iteration). Here the NLP carries only
+the rows within ``ACTIVATION_M`` of their bound at the warm start (and at the nodes next to
+them); after the solve every row is evaluated at every node, and rows that the plan violates
+are added and the problem re-solved warm, until none is violated.
+
+Why the answer is the full problem's: the lazy NLP has fewer constraints, so its feasible set
+contains the full one; a local minimiser of it that satisfies every row (checked at the end)
+lies in the full feasible set, and it is a local minimiser there too (a neighbourhood of
+better feasible points for the full problem would be one for the lazy problem as well).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from hatopt.planners.collocation import PathConstraint
+
+ACTIVATION_M = 0.05  # rows within 5 cm of their bound at the warm start are imposed from the start
+NEIGHBOURS = 2  # and the same row at this many nodes either side of each such node
+MAX_ROUNDS = 8  # after this many additions every row is imposed
+VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
+
+
+def _dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
+    """``mask`` with each True spread to ``width`` columns either side."""
+    out = mask.copy()
+    for shift in range(1, width + 1):
+        out[:, shift:] |= mask[:, :-shift]
+        out[:, :-shift] |= mask[:, shift:]
+    return out
+
+
+def initial_rows(constraint: PathConstraint, Q: np.ndarray) -> PathConstraint:
+    """``constraint`` imposing the rows near binding at the configurations ``Q`` (n x nodes)."""
+    values = constraint.values(Q)
+    return replace(constraint, active=_dilate(values < constraint.lower + ACTIVATION_M))
+
+
+def missing_rows(constraint: PathConstraint, Q: np.ndarray) -> np.ndarray:
+    """The (row, node) pairs violated at ``Q`` that ``constraint`` does not impose."""
+    values = constraint.values(Q)
+    return (values < constraint.lower - VIOLATION_TOL_M) & ~constraint.active
+
+
+def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int) -> PathConstraint:
+    """``constraint`` imposing also ``missing`` (and their neighbours); every row after MAX_ROUNDS."""
+    if round_ >= MAX_ROUNDS:
+        return replace(constraint, active=np.ones_like(constraint.active))
+    return replace(constraint, active=constraint.active | _dilate(missing))
