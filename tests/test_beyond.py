@@ -124,3 +124,16 @@ def test_pareto_sweep_from_the_minimum_time(tmp_path):
     assert durations[0] > data["minimum_time_s"] and durations[-1] == pytest.approx(2.5 * data["minimum_time_s"])
     assert efforts[0] > efforts[-1]  # more time, less effort
     assert (tmp_path / "hat_3r" / "pareto.png").stat().st_size > 10_000
+
+
+def test_an_exhausted_refinement_budget_is_said_in_words(tmp_path):
+    """Exit 1 names the budget that ran out and how far the plan is from the gate."""
+    text = (ROOT / "problems" / "hat_3r.yaml").read_text()
+    path = tmp_path / "tight.yaml"
+    path.write_text(text.replace("name: hat_3r", "name: tight") + "\nrefine: {tolerance: 1.0e-9, max_rounds: 1}\n"
+                    "multistart: false\nverify: {defect_tol: 1.0e-9}\n")
+    result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
+    assert result.returncode == 1, result.stderr
+    assert "mesh refinement stopped: refine.max_rounds (1) used up" in result.stderr
+    report = json.loads((tmp_path / "out" / "tight" / "report.json").read_text())
+    assert not report["refinement"]["converged"] and len(report["refinement"]["rounds"]) == 2

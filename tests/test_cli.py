@@ -126,6 +126,16 @@ def test_validate_and_eom_commands():
 
 
 def test_compare_writes_a_table_across_problems(tmp_path):
+    files = [ROOT / "problems" / f"{name}.yaml" for name in ("hat_3r", "hat_3r_min_time")]
+    result = run_cli("compare", *files, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    table = (tmp_path / "comparison.md").read_text()
+    for f in files:
+        assert f"| {f.stem} | baseline |" in table and f"| {f.stem} | collocation | yes |" in table
+
+
+@pytest.mark.slow
+def test_compare_on_every_shipped_problem(tmp_path):
     files = sorted((ROOT / "problems").glob("*.yaml"))
     result = run_cli("compare", *files, "--out", tmp_path)
     # exit 1: talos_hat's plans pass through the robot's own body (tests/test_spatial.py)

@@ -9,7 +9,11 @@ import pytest
 from conftest import PROBLEMS, ROOT, solved
 
 
-@pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
+SLOW = {"hat_3r_head", "talos_hat"}  # minutes each: `pytest -m slow`
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])
+                                  for p in PROBLEMS])
 def test_committed_report_matches_a_fresh_solve(path):
     committed = json.loads((ROOT / "results" / path.stem / "report.json").read_text())
     run = solved(path)

@@ -207,6 +207,9 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
             err.print(f"  {planner}: {violation}", soft_wrap=True)
         if len(violations) > MAX_VIOLATIONS_SHOWN:
             err.print(f"  {planner}: … and {len(violations) - MAX_VIOLATIONS_SHOWN} more in report.md")
+    refinement = outcome.report.get("refinement", {})
+    if refinement and not refinement["converged"]:
+        err.print(f"  mesh refinement stopped: {refinement['stopped']}", soft_wrap=True)
     compiled = outcome.report["planners"]["collocation"].get("compiled_code")
     if compiled and compiled.get("note"):
         err.print(f"note: {compiled['note']}", soft_wrap=True)

@@ -153,7 +153,8 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
                                 refine.max_intervals, on_iteration, constraint, first=chosen)
         result = refined.result
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
-                               "rounds": refined.history, "intervals": len(refined.fractions)}
+                               "rounds": refined.history, "intervals": len(refined.fractions),
+                               **({"stopped": refined.stopped} if not refined.converged else {})}
     else:
         result = chosen
 

@@ -241,6 +241,8 @@ def markdown(report: dict, figures=()) -> str:
         lines += [f"| {r['round']} | {r['intervals']} | {r['max_estimate']:.3g} | {r['solver_status']} "
                   f"| {r['iterations']} |" for r in refinement["rounds"]]
         lines.append("")
+        if refinement.get("stopped"):
+            lines += [f"Refinement stopped: {refinement['stopped']}.", ""]
     lines += _optimum_lines(report)
     for note in report.get("notes", []):
         lines.append(f"> {note}")

@@ -32,6 +32,7 @@ class Refinement:
     estimate: np.ndarray
     converged: bool
     history: list[dict] = field(default_factory=list)
+    stopped: str = ""  # why it stopped, in words, when it did not converge
 
 
 def _adaptive_barrier(task: Task) -> Task:
@@ -71,8 +72,14 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
         too_large = estimate > tolerance
         if not too_large.any():
             return Refinement(result, fractions, estimate, True, history)
-        if round_ == max_rounds or len(fractions) + int(too_large.sum()) > max_intervals or not result.success:
+        stopped = ("the optimiser failed on this mesh" if not result.success
+                   else f"refine.max_rounds ({max_rounds}) used up" if round_ == max_rounds
+                   else f"refine.max_intervals ({max_intervals}) would be exceeded"
+                   if len(fractions) + int(too_large.sum()) > max_intervals else "")
+        if stopped:
             break
         fractions = np.concatenate([[f / 2, f / 2] if bad else [f] for f, bad in zip(fractions, too_large)])
         guess = result.trajectory
-    return Refinement(result, fractions, estimate, False, history)
+    return Refinement(result, fractions, estimate, False, history,
+                      f"{stopped}: {int(too_large.sum())} of {len(fractions)} intervals still re-integrate "
+                      f"{float(estimate.max()):.2g} apart (tolerance {tolerance:g})")
