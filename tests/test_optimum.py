@@ -110,3 +110,25 @@ def test_on_random_arms_the_default_optimum_is_the_pure_effort_optimum(masses, t
     default_effort = run.extra["objective"]["terms"]["effort"]["value"]
     pure_effort = pure.terms["effort"]["value"]
     assert default_effort == pytest.approx(pure_effort, rel=1e-3)
+
+
+SLOW_PROBLEMS = {"hat_3r_head", "talos_hat"}
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW_PROBLEMS
+                                               else []) for p in sorted((ROOT / "problems").glob("*.yaml"))])
+def test_every_shipped_optimum_is_made_of_the_stated_terms_only(path):
+    """A fixed-duration problem's objective is its effort and nothing else; a minimum-time
+    problem's is T with the regulariser's share within its proven 0.1 % bound."""
+    from conftest import solved
+
+    run = solved(path)
+    terms = run.extra["objective"]["terms"]
+    if run.task.free_time:
+        assert set(terms) == {"time", "effort"}
+        assert terms["effort"]["share"] <= Objective().free_time_regulariser
+        assert terms["time"]["value"] == pytest.approx(run.result.trajectory.duration, rel=1e-12)
+    else:
+        assert set(terms) == {"effort"} and terms["effort"]["share"] == 1.0
+        # the term is the plan's effort as the verifier integrates it
+        assert terms["effort"]["value"] == pytest.approx(run.verdict.effort, rel=1e-6)
