@@ -1,5 +1,5 @@
-"""``python -m hatopt`` runs the command line (same as the ``hatopt`` script)."""
+"""``python -m hatopt`` runs the command line (same as the ``hatopt`` script, see ``hatopt.entry``)."""
 
-from hatopt.cli import main
+from hatopt.entry import main
 
 main()

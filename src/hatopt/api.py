@@ -137,8 +137,14 @@ class Result:
         """Write the result into ``folder``: report.json, report.md, problem.json, plans.npz, the
         trajectory CSVs, timings.json and (``plots``) the figures, the robot's pictures and
         animation.html. Refuses (:class:`~hatopt.outputs.report.OutputCollision`, nothing written)
-        a folder holding the results of another source file, unless ``overwrite``."""
+        a folder holding the results of another source file, unless ``overwrite``.
+
+        The files replace the folder's previous ones as one set (:mod:`hatopt.outputs.publish`):
+        they are written into a sibling folder and swapped in with one rename, so a failure or
+        an interruption at any moment leaves either the previous set or the new one, never a
+        mix. Files of the folder that this does not write (pareto's, exports) are kept."""
         from hatopt.outputs.plots import plot_solution, solution_figures
+        from hatopt.outputs.publish import staged
         from hatopt.outputs.report import check_destination, write_results, write_timings
 
         folder = Path(folder)
@@ -146,22 +152,24 @@ class Result:
             check_destination(folder, self.source)
         tell = on_stage or (lambda text: None)
         timings = dict(self.timings)
-        if self.impossible:
+        with staged(folder, owned=_owned_files(keep_figures=not plots and not self.impossible)) as staging:
             tell(f"writing {folder}/")
-            return write_results(folder, self.report, {}, self.problem)
-        trajectories = self.trajectories
-        planned = solution_figures(self.task.planar)
-        figures = planned if plots else [name for name in planned if (folder / name).exists()]
-        tell(f"writing {folder}/")
-        files = write_results(folder, self.report, trajectories, self.problem, figures)
-        if plots:
-            drawn: dict[str, float] = {}
-            files += plot_solution(self.task, folder, trajectories, self.plans.baseline.ik_solutions,
-                                   notes=self._notes(), on_figure=lambda name: tell(f"drawing {name}"),
-                                   timings=drawn)
-            timings["figures_s"] = drawn
-        files.append(write_timings(folder, timings))
-        return files
+            if self.impossible:
+                written = write_results(staging, self.report, {}, self.problem)
+                return [folder / path.name for path in written]
+            trajectories = self.trajectories
+            planned = solution_figures(self.task.planar)
+            figures = planned if plots else [name for name in planned if (folder / name).exists()]
+            files = write_results(staging, self.report, trajectories, self.problem, figures)
+            if plots:
+                drawn: dict[str, float] = {}
+                files += plot_solution(self.task, staging, trajectories, self.plans.baseline.ik_solutions,
+                                       notes=self._notes(), on_figure=lambda name: tell(f"drawing {name}"),
+                                       timings=drawn)
+                timings["figures_s"] = drawn
+            files.append(write_timings(staging, timings))
+            tell(f"replacing {folder}/ with the new set")
+        return [folder / path.name for path in files]
 
     def plot(self, path: str | Path, kind: str = "joints") -> Path:
         """Draw one figure of both plans to ``path`` (PNG): ``kind`` joints, torques, snapshots
@@ -191,6 +199,24 @@ class Result:
 
             return render_snapshots(scene_from_problem(problem), trajectories, path, layout="strip").path
         raise ValueError(f"a {kind} figure is drawn for {'arms in 3-D' if kind == 'path3d' else 'planar arms'}")
+
+
+def _owned_files(keep_figures: bool):
+    """Which files of a result folder a solve's set owns (replaced or removed by a new set):
+    the reports, plans, CSVs and timings, and the figures unless ``keep_figures`` (--no-plots
+    keeps the figures drawn before, as report.md embeds them)."""
+    from hatopt.outputs.export import PLANS_FILE, PROBLEM_FILE
+    from hatopt.outputs.plots import solution_figures
+    from hatopt.outputs.report import TIMINGS_FILE
+
+    names = {"report.json", "report.md", PROBLEM_FILE, PLANS_FILE, TIMINGS_FILE}
+    figures = set(solution_figures(True)) | set(solution_figures(False))
+
+    def owned(name: str) -> bool:
+        return (name in names or (name.startswith("trajectory_") and name.endswith(".csv"))
+                or (name in figures and not keep_figures))
+
+    return owned
 
 
 def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_stage=None) -> Result:

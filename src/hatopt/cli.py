@@ -1,8 +1,10 @@
 """The ``hatopt`` command line: solve, compare, export, view, pareto, sweep, workspace, validate, eom, bench.
 
 Exit codes: 0 solved and feasible; 1 solved but not feasible,
-the goal impossible, or the solver failed (the report still says why); 2 bad input;
-130 interrupted (Ctrl-C). Errors are one line on stderr, never a traceback.
+the goal impossible, or the solver failed (the report still says why); 2 bad input (a file,
+an option, an output folder that cannot be written); 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM). Errors are one line on stderr, never a traceback. A result folder is replaced as one
+set (``outputs.publish``): the interruption's line says whether it holds the earlier or the new set.
 
 Progress (each stage, each solver iteration) shows as a live status line on a terminal and as
 plain timestamped lines on stderr otherwise (pipes, CI logs); ``HATOPT_PROGRESS_LINES=1`` forces
@@ -29,6 +31,8 @@ from hatopt.planners.ik import JointLimitError, UnreachableGoalError
 from hatopt.planners.backends import BACKENDS
 from hatopt.problem import FixedDuration, ProblemError, load_problem
 from hatopt.pareto import DEFAULT_FACTOR, DEFAULT_POINTS
+from hatopt import signals
+from hatopt.outputs import publish
 from hatopt.outputs.report import OutputCollision, check_destination, duration_text, mesh_intervals, peak_torque_ratio
 
 DEFAULT_OUT = Path("results")
@@ -124,6 +128,15 @@ def _refuse_collision(exc: OutputCollision, path) -> None:
            f"write elsewhere with --out DIR, or give the problem another name (name: in {path})")
 
 
+def _out_dir(value: str) -> Path:
+    """The --out folder, refused with one line (exit 2) when it is empty: an empty path would
+    mean the current folder, which is never what was meant."""
+    if not value.strip():
+        _error("--out: an empty path; give a folder (--out results, or --out . for the current folder)")
+        sys.exit(EXIT_BAD_INPUT)
+    return Path(value)
+
+
 def _load(path: str, backend: str | None = None, compile: bool | None = None):
     """The problem in ``path``, with the command line's solver choices applied over the file's."""
     try:
@@ -180,11 +193,17 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     from hatopt.planners.backends import SolverOptionError
 
     problem = _load(path, backend, compile)
+    folder = out_dir / problem.name
     try:  # before any progress line: a refusal is one line
-        check_destination(out_dir / problem.name, path)
+        publish.check_writable(folder)
+        check_destination(folder, path)
+    except publish.OutputError as exc:
+        _error(f"{exc}; nothing written")
+        return EXIT_BAD_INPUT, None
     except OutputCollision as exc:
         _refuse_collision(exc, path)
         return EXIT_BAD_INPUT, None
+    publish.state = publish.PublishState()
     with _Progress(problem.name, BACKENDS[problem.solver.backend].label) as progress:
         try:
             outcome = solve_problem(problem, path, out_dir, on_iteration=progress.iteration, plots=plots,
@@ -195,6 +214,11 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
             return EXIT_BAD_INPUT, None
         except OutputCollision as exc:
             _refuse_collision(exc, path)
+            return EXIT_BAD_INPUT, None
+        except OSError as exc:
+            if publish.state.folder != folder:  # not while writing the results: not ours to word
+                raise
+            _error(f"cannot write {folder}/: {exc.strerror or exc}; {_which_set()}")
             return EXIT_BAD_INPUT, None
     if outcome.report.get("impossible"):
         for reason in outcome.report["reasons"]:
@@ -217,18 +241,54 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
 
 
-EXIT_INTERRUPTED = 130  # the shell's convention for Ctrl-C
+EXIT_INTERRUPTED = 130  # the shell's convention for Ctrl-C (SIGTERM: 143, see hatopt.signals)
+
+
+def _which_set() -> str:
+    """Which result set the folder being written holds now (see ``outputs.publish``)."""
+    state = publish.state
+    if state.phase == "published":
+        return f"{state.folder}/ holds the new results, complete"
+    if state.phase == "preparing":
+        return f"{state.folder}/ holds its earlier results, unchanged (the unfinished new set was discarded)"
+    return "the problem being solved wrote nothing; earlier results are intact"
 
 
 @contextlib.contextmanager
 def _interruptible():
-    """Ctrl-C ends the run with one line and exit code 130. Files are written only after a
-    problem is solved, each renamed into place, so what was already in results/ is intact."""
+    """Ctrl-C ends the run with one line and exit code 130, SIGTERM with 143. A problem's files
+    replace the folder's as one set, only once all are written, so the folder holds either its
+    earlier set or the new one; the line says which."""
     try:
         yield
-    except KeyboardInterrupt:
-        err.print("interrupted: the problem being solved wrote nothing; earlier results are intact")
-        sys.exit(EXIT_INTERRUPTED)
+    except KeyboardInterrupt as interruption:
+        err.print(f"{signals.what(interruption)}: {_which_set()}", soft_wrap=True)
+        sys.exit(signals.exit_code(interruption))
+
+
+def run(args=None) -> None:
+    """The console script: :func:`main` with click's own Ctrl-C handling ("Aborted!", exit 1)
+    replaced by one line and exit code 130 (SIGTERM: 143), wherever the interruption arrives."""
+    try:
+        code = main.main(args=args, prog_name="hatopt", standalone_mode=False)
+    except click.exceptions.Abort as exc:  # click wraps KeyboardInterrupt (and EOF) in Abort
+        cause = exc.__cause__ or exc.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            err.print(f"{signals.what(cause)}: stopped; files are only ever replaced complete", soft_wrap=True)
+            sys.exit(signals.exit_code(cause))
+        err.print("aborted")
+        sys.exit(1)
+    except click.exceptions.UsageError as exc:  # one line, not click's usage block
+        command = exc.ctx.command_path if exc.ctx is not None else "hatopt"
+        _error(f"{command}: {exc.format_message()} (see {command} --help)")
+        sys.exit(exc.exit_code)
+    except click.exceptions.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt as interruption:  # while click parsed the command line
+        err.print(f"{signals.what(interruption)}: stopped before starting; nothing written", soft_wrap=True)
+        sys.exit(signals.exit_code(interruption))
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -255,7 +315,7 @@ def _duration_words(problem) -> str:
 def solve(files, out_dir, plots, backend, compile_, profile):
     """Solve problem FILES with both planners, verify, and write reports and plots."""
     with _interruptible():
-        codes = [_solve_one(f, Path(out_dir), plots, backend, compile_, profile)[0] for f in files]
+        codes = [_solve_one(f, _out_dir(out_dir), plots, backend, compile_, profile)[0] for f in files]
     sys.exit(max(codes))
 
 
@@ -277,14 +337,25 @@ def compare(files, out_dir, plots, backend, compile_):
     from hatopt.outputs.files import write_text
     from hatopt.outputs.report import comparison_markdown
 
+    out_dir = _out_dir(out_dir)
+    table = out_dir / "comparison.md"
+    try:  # before solving anything: a table that cannot be written is one line
+        publish.check_writable(table, file=True)
+    except publish.OutputError as exc:
+        _error(f"{exc}; nothing written")
+        sys.exit(EXIT_BAD_INPUT)
     reports, codes = [], []
     with _interruptible():
         for f in files:
-            code, report = _solve_one(f, Path(out_dir), plots, backend, compile_)
+            code, report = _solve_one(f, out_dir, plots, backend, compile_)
             codes.append(code)
             if report is not None:
                 reports.append(report)
-    target = write_text(Path(out_dir) / "comparison.md", comparison_markdown(reports))
+    try:
+        target = write_text(table, comparison_markdown(reports))
+    except OSError as exc:
+        _error(f"cannot write {table}: {exc.strerror or exc}")
+        sys.exit(EXIT_BAD_INPUT)
     out.print(f"wrote {target}")
     sys.exit(max(codes))
 
@@ -345,8 +416,8 @@ def view(result_dir, port):
         err.print(f"serving {folder}/ (Ctrl-C stops)", soft_wrap=True)
         try:
             server.serve_forever()
-        except KeyboardInterrupt:
-            sys.exit(EXIT_INTERRUPTED)
+        except KeyboardInterrupt as interruption:
+            sys.exit(signals.exit_code(interruption))
 
 
 @main.command()
@@ -367,7 +438,13 @@ def pareto(file, out_dir, points, factor, workers, scheduler):
     from hatopt.pareto import sweep, write_sweep
     from hatopt.studies import sweep as engine
 
+    out_dir = _out_dir(out_dir)
     problem = _load(file)
+    try:
+        publish.check_writable(out_dir / problem.name)
+    except publish.OutputError as exc:
+        _error(f"{exc}; nothing written")
+        sys.exit(EXIT_BAD_INPUT)
     cluster = engine.connect(workers, scheduler) if workers or scheduler else contextlib.nullcontext()
     try:
         with _interruptible(), cluster as client, Progress(console=err, transient=True) as progress:
@@ -444,10 +521,10 @@ def sweep_command(file, workers, scheduler, out_dir, chunk, group, plots, dry_ru
     except engine.ClusterError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
-    except KeyboardInterrupt:
-        err.print(f"interrupted: every result received is in {out_dir}/variants/; run the same command to resume",
+    except KeyboardInterrupt as interruption:
+        err.print(f"{signals.what(interruption)}: every result received is in {out_dir}/variants/; run the same command to resume",
                   soft_wrap=True)
-        sys.exit(EXIT_INTERRUPTED)
+        sys.exit(signals.exit_code(interruption))
     out.print(engine.summary_table(spec, result))
     out.print(f"wrote {out_dir}/sweep.csv, {len(result.files) - 1} more files and "
               f"{len(result.solved)} results in {out_dir}/variants/")
@@ -463,7 +540,13 @@ def workspace(file, out_dir):
     from hatopt.planners.goal_ik import goal_configurations
     from hatopt.task import resolve
 
+    out_dir = _out_dir(out_dir)
     problem = _load(file)
+    try:
+        publish.check_writable(out_dir / problem.name)
+    except publish.OutputError as exc:
+        _error(f"{exc}; nothing written")
+        sys.exit(EXIT_BAD_INPUT)
     if not problem.robot.planar:
         err.print(f"error: {file}: the workspace plot is drawn for planar arms; for an arm in 3-D, "
                   "`hatopt solve` draws the gripper's path (path3d.png)", soft_wrap=True)
@@ -498,7 +581,8 @@ def validate(files, as_json):
 
 
 @main.command()
-@click.option("--seed", default=0, show_default=True, help="Seed of the random states compared.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
+              help="Seed of the random states compared (0 to 2^32 - 1).")
 @click.option("--states", default=5, show_default=True, type=click.IntRange(1, 10_000))
 def eom(seed, states):
     """The tutorial's 2R equations of motion vs a consistent closed form vs Pinocchio."""

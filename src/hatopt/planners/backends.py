@@ -253,20 +253,27 @@ class _IterationCounter(ca.Callback):
 def _ctrl_c_stops_the_solver(counter: _IterationCounter):
     """During a solve, Ctrl-C asks the solver to stop at its next iteration instead of raising
     inside CasADi (which turns it into a failed solve, "NonIpopt_Exception_Thrown", whose results
-    would be written); ``solve_nlp`` raises KeyboardInterrupt once the solver has returned.
+    would be written); ``solve_nlp`` raises KeyboardInterrupt (SIGTERM: ``signals.Terminated``)
+    once the solver has returned.
     Only in the main thread, where Python delivers signals."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def request_stop(signum, frame):
-        counter.error = KeyboardInterrupt()
+    from hatopt.signals import interruption_for
 
-    previous = signal.signal(signal.SIGINT, request_stop)
+    def request_stop(signum, frame):
+        counter.error = interruption_for(signum)
+
+    # SIGTERM too, when the program handles it (the command line: exit 143); a program that
+    # leaves it at its default still dies by it
+    handled = [signal.SIGINT] + ([signal.SIGTERM] if callable(signal.getsignal(signal.SIGTERM)) else [])
+    previous = {signum: signal.signal(signum, request_stop) for signum in handled}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 # solvers built in this process, by the key of their NLP and options (see solve_nlp)
