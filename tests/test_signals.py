@@ -1,0 +1,89 @@
+"""SIGINT and SIGTERM at any moment: one line, exit code 130 or 143, no traceback, nothing written.
+
+Each signal goes at a moment the process announces on stderr, never after a guessed sleep:
+while Python still imports (``-X importtime`` prints a line as each module finishes; the
+signal goes once ``click`` has, well before CasADi and Pinocchio have), and while the solver
+iterates (the progress line of an iteration).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from conftest import ROOT
+
+HAT = ROOT / "problems" / "hat_3r.yaml"
+HEAD = ROOT / "problems" / "hat_3r_head.yaml"  # ~150 iterations: still solving when the signal lands
+EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def _signalled(command: list, pattern: str, signum: int, env=None) -> tuple[int, list[str], str]:
+    """Start ``command``, send ``signum`` at the first stderr line matching ``pattern``; return
+    (exit code, stderr lines, stdout)."""
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, **(env or {})})
+    lines: list[str] = []
+    seen = threading.Event()
+
+    def read():
+        for line in process.stderr:
+            lines.append(line.rstrip("\n"))
+            if re.search(pattern, line):
+                seen.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert seen.wait(timeout=300), "\n".join(lines)
+        process.send_signal(signum)
+        process.wait(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    reader.join(timeout=10)
+    return process.returncode, lines, process.stdout.read()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_python_imports_is_one_line(signum):
+    code, lines, stdout = _signalled([sys.executable, "-X", "importtime", "-m", "hatopt", "validate", HAT],
+                                     r"\|\s+click$", signum)
+    ours = [line for line in lines if not line.startswith("import time:")]
+    assert code == EXIT[signum], lines[-5:]
+    word = "interrupted" if signum == signal.SIGINT else "terminated (SIGTERM)"
+    assert ours == [f"{word} while starting: nothing written"], ours
+    assert not any("Traceback" in line or "KeyboardInterrupt" in line for line in lines)
+    assert "ok" not in stdout  # it was still starting: validate never ran
+    assert not any(re.search(r"\|\s+casadi$", line) for line in lines)  # the heavy imports had not finished
+
+
+def test_sigterm_while_the_solver_iterates_exits_143_and_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    code, lines, stdout = _signalled([sys.executable, "-m", "hatopt", "solve", HEAD, "--out", out, "--no-plots"],
+                                     r" iteration \d+$", signal.SIGTERM, env={"HATOPT_PROGRESS_LINES": "1"})
+    assert code == 143, lines
+    progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r_head: ")
+    others = [line for line in lines if not progress.match(line)]
+    assert others == ["terminated (SIGTERM): the problem being solved wrote nothing; earlier results are intact"], \
+        lines
+    assert stdout == "" and not out.exists()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_a_command_without_its_own_handling_is_one_line(signum, tmp_path):
+    """`hatopt view` serves until stopped: SIGINT ends it with 130 (as before), SIGTERM with 143."""
+    folder = tmp_path / "r"
+    folder.mkdir()
+    (folder / "animation.html").write_text("<html></html>")
+    code, lines, _ = _signalled([sys.executable, "-m", "hatopt", "view", folder, "--port", "0"],
+                                r"^serving ", signum)
+    assert code == EXIT[signum], lines
+    assert not any("Traceback" in line for line in lines)
