@@ -138,6 +138,19 @@ def _unknown_key(view: SchemaView, loc: tuple) -> str:
     return f"unknown key; valid keys: {', '.join(allowed)}" if allowed else "unknown key"
 
 
+_PHYSICAL_UNITS = ("_m", "_kg", "_kg_m2", "_m_s2")  # fields whose upper bounds are physical ranges (types)
+
+
+def _range_hint(kind: str, loc: tuple, ctx: dict) -> str:
+    """Why a length, mass, inertia or gravity has a bound beyond the sign: a physical range."""
+    names = [part for part in loc if isinstance(part, str)]
+    bound = ctx.get("le", ctx.get("ge"))
+    if kind in ("less_than_equal", "greater_than_equal") and names and names[-1].endswith(_PHYSICAL_UNITS) \
+            and bound not in (0, None):
+        return "; beyond it no arm or hat is physically meaningful (a unit slip?)"
+    return ""
+
+
 def _reason(view: SchemaView, error: dict, loc: tuple) -> str:
     """The reason part of one pydantic error, in the words of a YAML author."""
     kind, value, ctx = error["type"], error.get("input"), error.get("ctx") or {}
@@ -181,7 +194,7 @@ def _reason(view: SchemaView, error: dict, loc: tuple) -> str:
     if kind == "less_than_equal" and loc == ("transcription", "intervals"):
         return f"must be at most MAX_INTERVALS = {MAX_INTERVALS}{got}"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "multiple_of"):
-        return error["msg"].replace("Input should be", "must be") + got
+        return error["msg"].replace("Input should be", "must be") + got + _range_hint(kind, loc, ctx)
     return " ".join(error["msg"].removeprefix("Value error, ").split())
 
 

@@ -33,8 +33,14 @@ from hatopt.problem.types import (
     Duration,
     Finite,
     Fraction,
+    Gravity,
     IpoptValue,
+    Length,
+    Mass,
+    MassOrNone,
+    Moment,
     NonNegative,
+    Offset,
     PerJoint,
     Positive,
     Strict,
@@ -43,6 +49,7 @@ from hatopt.problem.types import (
 from hatopt.problem.yaml_reader import ProblemError, one_line, shown  # noqa: F401 - ProblemError is part of the API
 
 MAX_NAME_CHARS = 100  # problem names become folder names
+SUPPORTED_PLANAR_LINKS = (2, 3)  # the closed-form goal IK (planners.ik.planar_ik) covers these
 
 
 # ----------------------------------------------------------------------------- robots
@@ -70,11 +77,11 @@ class PlanarArm(Strict):
     planar: ClassVar[bool] = True
 
     type: Literal["planar"] = "planar"
-    link_lengths_m: list[Positive] = Field(min_length=1, max_length=MAX_LINKS)
-    link_masses_kg: list[Positive] | None = None  # default: robots.DEFAULT_LINEAR_DENSITY x length
+    link_lengths_m: list[Length] = Field(min_length=1, max_length=MAX_LINKS)  # 2 or 3 links (see check)
+    link_masses_kg: list[Mass] | None = None  # default: robots.DEFAULT_LINEAR_DENSITY x length
     com_fraction: PerJoint(Fraction) = 0.5
-    link_inertias_zz_kg_m2: list[NonNegative] | None = None  # default: uniform rod m L^2 / 12
-    gravity_m_s2: tuple[Finite, Finite, Finite] = (0.0, -9.81, 0.0)
+    link_inertias_zz_kg_m2: list[Moment] | None = None  # default: uniform rod m L^2 / 12
+    gravity_m_s2: tuple[Gravity, Gravity, Gravity] = (0.0, -9.81, 0.0)
     joint_limits: JointLimits = JointLimits()
 
     @property
@@ -122,6 +129,10 @@ class PlanarArm(Strict):
                   line_last=True)
             for loc, value in per_joint.items() if isinstance(value, list) and len(value) != n
         ]
+        if n not in SUPPORTED_PLANAR_LINKS:
+            issues.append(Issue(("robot", "link_lengths_m"), f"has {n} link{'s' if n != 1 else ''}; hatopt plans "
+                                f"planar arms of 2 or 3 links (the goal's IK is closed form for those); an arm of "
+                                f"another size can come from example-robot-data (robot.type)"))
         issues += shared
         if issues:
             raise Issues(issues)
@@ -230,12 +241,27 @@ Robot = Annotated[Union[Annotated[PlanarArm, Tag("<planar>")], Annotated[LoadedA
 class Hat(Strict):
     """The payload held at the brim's edge; the brim lies along the gripper's x axis."""
 
-    mass_kg: NonNegative = 0.1
-    com_m: tuple[Finite, Finite, Finite] = (0.15, -0.03, 0.0)  # in the gripper frame
-    inertia_kg_m2: tuple[NonNegative, NonNegative, NonNegative] = (2e-4, 8e-4, 8e-4)  # diagonal, about the COM
-    brim_width_m: Positive = 0.3
-    crown_width_m: Positive = 0.16
-    crown_height_m: Positive = 0.1
+    mass_kg: MassOrNone = 0.1
+    com_m: tuple[Offset, Offset, Offset] = (0.15, -0.03, 0.0)  # in the gripper frame
+    # principal moments about the COM (a diagonal tensor); a rigid body's obey the triangle
+    # inequality (each at most the sum of the other two), checked in issues()
+    inertia_kg_m2: tuple[Moment, Moment, Moment] = (2e-4, 8e-4, 8e-4)
+    brim_width_m: Length = 0.3
+    crown_width_m: Length = 0.16
+    crown_height_m: Length = 0.1
+
+    def issues(self) -> list[Issue]:
+        """Principal moments that no rigid body has: one larger than the other two together."""
+        moments = self.inertia_kg_m2
+        for i, moment in enumerate(moments):
+            others = [j for j in range(3) if j != i]
+            rest = sum(moments[j] for j in others)
+            if moment > rest * (1 + 1e-9) + 1e-300:
+                return [Issue(("hat", "inertia_kg_m2", i), f"{moment:g} kg m^2 is more than the other two principal "
+                              f"moments together ({moments[others[0]]:g} + {moments[others[1]]:g}): no rigid body "
+                              f"has such an inertia (triangle inequality)",
+                              see=tuple(("hat", "inertia_kg_m2", j) for j in others))]
+        return []
 
 
 class Start(Strict):
@@ -446,6 +472,8 @@ class Problem(Strict):
         if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
             issues.append(Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
+        if self.hat is not None:
+            issues += self.hat.issues()
         low, high = self.duration_bounds_s
         if low >= high:
             issues.append(Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "

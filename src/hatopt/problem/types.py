@@ -15,11 +15,25 @@ from pydantic import Strict as StrictValue
 MAX_INTERVALS = 5000  # beyond this the NLP would not fit the 2-core machines this runs on
 MAX_LINKS = 12  # the planar arms hatopt builds; more is a typo, not a robot
 
+# Physically meaningful ranges (beyond them a value is a typo or a unit slip, and the model's
+# arithmetic overflows): lengths of an arm or a hat up to 100 m, masses up to 10 t, inertias up to
+# 1e4 kg m^2, gravity up to 1000 m/s^2 along each axis.
+MAX_LENGTH_M = 100.0
+MAX_MASS_KG = 1e4
+MAX_INERTIA_KG_M2 = 1e4
+MAX_GRAVITY_M_S2 = 1000.0
+
 Number = Annotated[float, StrictValue(), Field(allow_inf_nan=False)]
 Positive = Annotated[float, StrictValue(), Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, StrictValue(), Field(ge=0, allow_inf_nan=False)]
 Fraction = Annotated[float, StrictValue(), Field(ge=0, le=1, allow_inf_nan=False)]
 Finite = Number
+Length = Annotated[float, StrictValue(), Field(gt=0, le=MAX_LENGTH_M, allow_inf_nan=False)]
+Offset = Annotated[float, StrictValue(), Field(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M, allow_inf_nan=False)]
+Mass = Annotated[float, StrictValue(), Field(gt=0, le=MAX_MASS_KG, allow_inf_nan=False)]
+MassOrNone = Annotated[float, StrictValue(), Field(ge=0, le=MAX_MASS_KG, allow_inf_nan=False)]
+Moment = Annotated[float, StrictValue(), Field(ge=0, le=MAX_INERTIA_KG_M2, allow_inf_nan=False)]
+Gravity = Annotated[float, StrictValue(), Field(ge=-MAX_GRAVITY_M_S2, le=MAX_GRAVITY_M_S2, allow_inf_nan=False)]
 
 
 def _number_or_list(value: Any) -> str | None:
