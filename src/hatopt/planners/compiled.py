@@ -10,11 +10,17 @@ any change of model, mesh or scheme gives a new name. The goal, the duration and
 objective's weights are NLP parameters, so variants of one problem share one library. Libraries are written under a
 temporary name and renamed into place, so concurrent runs never load a half-written file.
 
-Without a C compiler the plain solver is returned with a note saying so.
+Nothing from the compiler or the cache is trusted: a new library is loaded once (``casadi.external``)
+before it is renamed into the cache, so a compiler that exits 0 without output, or writes
+something that is not a library, never leaves a file there; a cached library that does not load
+(written by an older hatopt, damaged) is deleted and built again, once. Without a C compiler,
+with a cache that is not a usable folder ($HATOPT_CACHE_DIR pointing at a file, say), or when
+compiling fails, the plain solver is returned with a note saying so, in one line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -62,8 +68,14 @@ def compiled_nlpsol(name: str, backend: str, nlp: dict, options: dict, folder: P
     folder = cache_dir() if folder is None else Path(folder)
     library = folder / f"nlp_{backend}_{key or library_key(backend, nlp, options)}.so"
     info = {"library": str(library), "compiled_now": False}
+    if library.exists() and _load_error(library) is not None:  # damaged: never loaded by the solver
+        with contextlib.suppress(OSError):
+            library.unlink()
     if not library.exists():  # only then are the symbolic solver's derivatives built
         plain = ca.nlpsol(name, backend, nlp, options)
+        unusable = _unusable_cache(folder)
+        if unusable:
+            return plain, {**info, "library": None, "note": f"the compile cache {unusable}: solved uncompiled"}
         compiler = find_compiler()
         if compiler is None:
             return plain, {**info, "library": None,
@@ -75,6 +87,33 @@ def compiled_nlpsol(name: str, backend: str, nlp: dict, options: dict, folder: P
     return ca.nlpsol(name, backend, str(library), options), info
 
 
+def _unusable_cache(folder: Path) -> str | None:
+    """Why ``folder`` cannot hold compiled libraries (in words), or None once it exists and is writable."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        return f"{folder} is a file, not a folder ($HATOPT_CACHE_DIR?)"
+    except OSError as exc:
+        return f"{folder} cannot be made: {exc.strerror or exc}"
+    if not folder.is_dir():
+        return f"{folder} is not a folder"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"{folder} is not writable"
+    return None
+
+
+def _load_error(library: Path) -> str | None:
+    """Why ``library`` is not a loadable NLP library (one line), or None when it loads."""
+    try:
+        ca.external("nlp", str(library))
+    except RuntimeError as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        reason = next((line for line in lines if "Cannot load" in line or "not found" in line), lines[0] if lines
+                      else "does not load")
+        return reason.split(": ", 1)[-1][:200]
+    return None
+
+
 def _nlp_function(nlp: dict) -> ca.Function:
     """The NLP as nlpsol's oracle: (x, p) -> (f, g)."""
     p = nlp.get("p", ca.SX(0, 1))
@@ -82,8 +121,8 @@ def _nlp_function(nlp: dict) -> ca.Function:
 
 
 def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
-    """Generate and compile the solver's functions into ``library``; an error message or None."""
-    library.parent.mkdir(parents=True, exist_ok=True)
+    """Generate and compile the solver's functions into ``library`` (loaded once before it is
+    renamed into place); an error message or None."""
     with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
         source = "nlp_functions.c"
         generator = ca.CodeGenerator(source, {"with_header": False})
@@ -97,5 +136,10 @@ def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
                              capture_output=True, text=True)
         if run.returncode != 0:
             return (run.stderr.strip().splitlines() or ["exit code " + str(run.returncode)])[-1]
+        if not partial.is_file() or partial.stat().st_size == 0:
+            return f"{compiler} exited 0 but wrote no library"
+        broken = _load_error(partial)
+        if broken is not None:
+            return f"{compiler} wrote a file that does not load as a library ({broken})"
         os.replace(partial, library)
     return None
