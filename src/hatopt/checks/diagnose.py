@@ -7,7 +7,8 @@ and a report, not with an Ipopt failure to interpret:
 * the goal is inside the workspace and reachable within the joint limits (``ik``);
 * the motors can hold the arm and hat still at the start and at the goal (gravity torque
   by ``pin.computeGeneralizedGravity`` against the torque limits);
-* the duration is long enough for the joints to travel at their velocity limits.
+* the duration is long enough for the joints to travel at their velocity limits;
+* no obstacle blocks the shoulder, the start or every goal configuration (``scene_check``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from hatopt.checks.scene_check import fixed_part_reasons, scene_reasons
 from hatopt.planners.goal_ik import goal_configurations
 from hatopt.planners.ik import IKSolution
 from hatopt.task import Task
@@ -50,7 +52,8 @@ def precheck(task: Task) -> tuple[IKSolution, list[IKSolution]]:
     try:
         chosen, solutions = goal_configurations(task)
     except ValueError as exc:  # UnreachableGoalError, JointLimitError, a named branch out of limits, ...
-        raise ImpossibleProblem([str(exc)]) from None
+        blocked = fixed_part_reasons(model, task.scene) if task.scene is not None else []
+        raise ImpossibleProblem([str(exc)] + blocked) from None
     reasons = holding_shortfall(model, task.q_start, "at the start")
     holdable = [s for s in solutions if not holding_shortfall(model, s.q, "at the goal")]
     if not holdable:
@@ -63,6 +66,7 @@ def precheck(task: Task) -> tuple[IKSolution, list[IKSolution]]:
             f"{field} {longest:g} s is shorter than the {fastest:.3g} s the joints need to reach "
             f"the goal at their velocity limits"
         )
+    reasons += scene_reasons(task, solutions)
     if reasons:
         raise ImpossibleProblem(reasons)
     return chosen, solutions
