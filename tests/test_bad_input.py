@@ -85,11 +85,23 @@ EXPECTED = {
     "not_utf8.yaml": "line 17, column 30: byte 0xb0 is not UTF-8 text",
     "many_errors.yaml": "robot.link_masses_kg.1 (line 5): must be greater than 0 (got -2); and 4 more",
     "options_for_other_backend.yaml": "solver (line 22): solver.ipopt options are given but solver.backend is fatrop",
+    # unsupported arm sizes: refused by validate (exit 2), not reported as impossible physics by solve
+    "one_link.yaml": "robot.link_lengths_m (line 4): has 1 link; hatopt plans planar arms of 2 or 3 links",
+    "four_links.yaml": "robot.link_lengths_m (line 4): has 4 links; hatopt plans planar arms of 2 or 3 links",
+    # outside physically meaningful ranges, or no rigid body at all
+    "huge_length.yaml": "robot.link_lengths_m.0 (line 4): must be less than or equal to 100 (got 1e+308); beyond it "
+                        "no arm or hat is physically meaningful",
+    "huge_link_mass.yaml": "robot.link_masses_kg.1 (line 5): must be less than or equal to 10000 (got 1e+300)",
+    "huge_gravity.yaml": "robot.gravity_m_s2.1 (line 5): must be greater than or equal to -1000",
+    "hat_far_away.yaml": "hat.com_m.0 (line 13): must be less than or equal to 100 (got 1e+308)",
+    "hat_inertia_triangle.yaml": "hat.inertia_kg_m2.0 (line 13): 1 kg m^2 is more than the other two principal "
+                                 "moments together (1e-06 + 1e-06): no rigid body has such an inertia",
 }
 
 #: run through ``hatopt solve`` as well as ``validate``: nothing may be written for them
 THROUGH_SOLVE = ["negative_length.yaml", "start_outside_limits.yaml", "too_many_intervals.yaml",
-                 "too_many_links.yaml", "python_tag.yaml", "duplicate_key.yaml", "not_utf8.yaml", "empty.yaml"]
+                 "too_many_links.yaml", "python_tag.yaml", "duplicate_key.yaml", "not_utf8.yaml", "empty.yaml",
+                 "four_links.yaml", "huge_length.yaml", "hat_inertia_triangle.yaml"]
 
 
 def _message(result) -> str:

@@ -223,7 +223,7 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     if outcome.report.get("impossible"):
         for reason in outcome.report["reasons"]:
             err.print(f"[bold red]impossible:[/] {escape(f'{path}: {reason}')}", markup=True, soft_wrap=True)
-        err.print(f"wrote the reasons to {outcome.folder}/report.json")
+        err.print(f"wrote the reasons to {outcome.folder}/report.json", soft_wrap=True)
         return EXIT_INFEASIBLE, outcome.report
     for planner, entry in outcome.report["planners"].items():
         violations = entry["violations"]

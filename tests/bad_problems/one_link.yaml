@@ -1,0 +1,20 @@
+# bad input: a 1-link planar arm (the closed-form IK covers 2 and 3 links)
+name: hat_3r
+robot:
+  link_lengths_m: [0.4]
+  link_masses_kg: [1.0]
+  joint_limits:
+    lower_deg: -120
+    upper_deg: 180
+    velocity_rad_s: 3.0
+    torque_Nm: 12.0
+hat:
+  mass_kg: 0.2
+start:
+  q_deg: [-90]
+goal:
+  position_m: [0.0, 0.4]
+  orientation_deg: 90
+duration_s: 2.0
+transcription:
+  intervals: 50
