@@ -461,8 +461,12 @@ def pareto(file, out_dir, points, factor, workers, scheduler):
     except engine.ClusterError as exc:
         err.print(f"error: {exc}", soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
-    folder = Path(out_dir) / problem.name
-    files = write_sweep(folder, data)
+    folder = out_dir / problem.name
+    try:
+        files = write_sweep(folder, data)
+    except OSError as exc:
+        _error(f"cannot write {folder}/: {exc.strerror or exc}; its earlier pareto.* files are unchanged")
+        sys.exit(EXIT_BAD_INPUT)
     table = Table(title=f"{problem.name}: T* = {data['minimum_time_s']:.3f} s")
     for column in ("duration s", "effort N²m²s", "feasible", "iter"):
         table.add_column(column, justify="right")

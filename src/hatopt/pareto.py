@@ -72,11 +72,19 @@ def _on_cluster(problem: Problem, durations: list[float], client, on_point) -> l
     return rows
 
 
+PARETO_FILES = ("pareto.json", "pareto.csv", "pareto.png")
+
+
 def write_sweep(folder: Path, data: dict) -> list[Path]:
-    """pareto.json, pareto.csv and pareto.png in ``folder``."""
+    """pareto.json, pareto.csv and pareto.png in ``folder``, replacing the previous three as one
+    set (``outputs.publish``; the folder's other files, a solve's, stay)."""
+    from hatopt.outputs.publish import staged
+
     folder = Path(folder)
     lines = ["duration_s,effort,feasible,iterations"] + [
         f"{r['duration_s']:.6g},{r['effort']:.8g},{int(r['feasible'])},{r['iterations']}" for r in data["points"]]
-    written = [write_text(folder / "pareto.json", json.dumps(data, indent=2) + "\n"),
-               write_text(folder / "pareto.csv", "\n".join(lines) + "\n")]
-    return written + [plot_pareto(folder / "pareto.png", data)]
+    with staged(folder, owned=lambda name: name in PARETO_FILES) as staging:
+        write_text(staging / "pareto.json", json.dumps(data, indent=2) + "\n")
+        write_text(staging / "pareto.csv", "\n".join(lines) + "\n")
+        plot_pareto(staging / "pareto.png", data)
+    return [folder / name for name in PARETO_FILES]
