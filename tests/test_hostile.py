@@ -227,3 +227,49 @@ def test_pareto_on_a_blocked_shoulder_is_impossible_in_one_line(capsys, tmp_path
     code, lines, _ = hatopt(capsys, "pareto", path, "--out", tmp_path / "out", "--points", "2")
     assert code == 1 and len(lines) == 1 and lines[0].startswith(f"impossible: {path}: ") and reason in lines[0], \
         lines
+
+
+# --- the budget: the cost is known before work starts ----------------------------------------
+
+BUDGET_CASES = {
+    "intervals": ("intervals: 50", "intervals: 5000", "transcription.intervals: the problem is too large"),
+    "radau": ("method: hermite-simpson\n  intervals: 50", "method: radau\n  degree: 9\n  intervals: 1000",
+              "transcription.intervals: the problem is too large"),
+    "duration": ("duration_s: 2.0 ", "duration_s: 1000.0 ", "duration_s: the problem is too large"),
+    "rk4_step": ("solver:\n", "verify: {rk4_step_s: 1.0e-9}\nsolver:\n", "verify.rk4_step_s: the problem is too large"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BUDGET_CASES))
+def test_a_problem_beyond_the_budget_is_refused_before_any_work(capsys, tmp_path, case):
+    old, new, fragment = BUDGET_CASES[case]
+    path = tmp_path / "big.yaml"
+    text = HAT.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    code, lines, _ = hatopt(capsys, "validate", path)
+    refused(code, lines, f"{path}: {fragment}")
+    assert "estimated before any work" in lines[0] and "--budget " in lines[0]
+    allowed = lines[0].rsplit("--budget ", 1)[1]
+    code, lines, out = hatopt(capsys, "validate", path, "--budget", allowed)
+    assert code == 0 and "ok (" in out, lines
+    code, lines, _ = hatopt(capsys, "solve", path, "--out", tmp_path / "out")
+    refused(code, lines, fragment)
+    assert not (tmp_path / "out").exists()
+
+
+def test_many_obstacles_are_refused_naming_the_scene(capsys, tmp_path):
+    circles = "".join(f"    c{i}: {{type: circle, center_m: [{1.5 + 0.1 * (i % 10):.2f}, {-1 + 0.1 * (i // 10):.2f}], "
+                      f"radius_m: 0.02}}\n" for i in range(40))
+    path = tmp_path / "crowd.yaml"
+    path.write_text(HEAD.read_text().replace(f"    {TORSO}", f"    {TORSO}\n{circles}", 1))
+    code, lines, _ = hatopt(capsys, "validate", path)
+    refused(code, lines, "scene.obstacles: the problem is too large")
+
+
+def test_the_shipped_problems_fit_the_default_budget():
+    from hatopt.problem import load_problem
+    from hatopt.problem.budget import MAX_SECONDS, check_budget
+
+    for path in sorted((ROOT / "problems").glob("*.yaml")):
+        assert check_budget(load_problem(path), str(path)).seconds < MAX_SECONDS / 2, path

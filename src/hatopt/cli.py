@@ -30,6 +30,7 @@ from rich.text import Text
 from hatopt.planners.ik import JointLimitError, UnreachableGoalError
 from hatopt.planners.backends import BACKENDS
 from hatopt.problem import FixedDuration, ProblemError, load_problem
+from hatopt.problem.budget import DEFAULT_BUDGET, MAX_BYTES, MAX_SECONDS, BudgetError, check_budget
 from hatopt.pareto import DEFAULT_FACTOR, DEFAULT_POINTS
 from hatopt import signals
 from hatopt.outputs import publish
@@ -137,11 +138,22 @@ def _out_dir(value: str) -> Path:
     return Path(value)
 
 
-def _load(path: str, backend: str | None = None, compile: bool | None = None):
-    """The problem in ``path``, with the command line's solver choices applied over the file's."""
+def _budget_option(command):
+    """``--budget F``: allow F times the default budget of time and memory (``problem.budget``)."""
+    return click.option("--budget", "budget", default=DEFAULT_BUDGET, show_default=True,
+                        type=click.FloatRange(0, None, min_open=True),
+                        help=f"Refuse problems estimated (before any work) to need more than F x "
+                             f"{MAX_SECONDS:g} s or F x {MAX_BYTES / 2**30:g} GiB on this machine.")(command)
+
+
+def _load(path: str, backend: str | None = None, compile: bool | None = None, budget: float | None = None):
+    """The problem in ``path``, with the command line's solver choices applied over the file's;
+    with ``budget``, refused (exit 2, one line) when its estimated cost is beyond it."""
     try:
         problem = load_problem(path)
-    except ProblemError as exc:
+        if budget is not None:
+            check_budget(problem, path, budget)
+    except (ProblemError, BudgetError) as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True, soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
     update = {}
@@ -187,12 +199,12 @@ def _profile(timings: dict) -> Table:
 
 
 def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None,
-               profile: bool = False) -> tuple[int, dict | None]:
+               profile: bool = False, budget: float = DEFAULT_BUDGET) -> tuple[int, dict | None]:
     """Solve one problem file with live progress; return (exit code, report)."""
     from hatopt.pipeline import solve_problem
     from hatopt.planners.backends import SolverOptionError
 
-    problem = _load(path, backend, compile)
+    problem = _load(path, backend, compile, budget)
     folder = out_dir / problem.name
     try:  # before any progress line: a refusal is one line
         publish.check_writable(folder)
@@ -312,10 +324,11 @@ def _duration_words(problem) -> str:
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
 @click.option("--profile", is_flag=True, help="Print where the optimiser's solve time went (function by function).")
-def solve(files, out_dir, plots, backend, compile_, profile):
+@_budget_option
+def solve(files, out_dir, plots, backend, compile_, profile, budget):
     """Solve problem FILES with both planners, verify, and write reports and plots."""
     with _interruptible():
-        codes = [_solve_one(f, _out_dir(out_dir), plots, backend, compile_, profile)[0] for f in files]
+        codes = [_solve_one(f, _out_dir(out_dir), plots, backend, compile_, profile, budget)[0] for f in files]
     sys.exit(max(codes))
 
 
@@ -332,7 +345,8 @@ def _duration_words(problem) -> str:
               help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
-def compare(files, out_dir, plots, backend, compile_):
+@_budget_option
+def compare(files, out_dir, plots, backend, compile_, budget):
     """Solve every problem in FILES and write OUT/comparison.md across problems and planners."""
     from hatopt.outputs.files import write_text
     from hatopt.outputs.report import comparison_markdown
@@ -347,7 +361,7 @@ def compare(files, out_dir, plots, backend, compile_):
     reports, codes = [], []
     with _interruptible():
         for f in files:
-            code, report = _solve_one(f, out_dir, plots, backend, compile_)
+            code, report = _solve_one(f, out_dir, plots, backend, compile_, budget=budget)
             codes.append(code)
             if report is not None:
                 reports.append(report)
@@ -430,7 +444,8 @@ def view(result_dir, port):
 @click.option("--workers", default=0, show_default=True, type=click.IntRange(0, 512),
               help="Solve the durations on N local Dask workers (0: in this process).")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="... or on a running Dask scheduler.")
-def pareto(file, out_dir, points, factor, workers, scheduler):
+@_budget_option
+def pareto(file, out_dir, points, factor, workers, scheduler, budget):
     """Minimum time T*, then minimum effort at durations from T* to FACTOR x T*: OUT/NAME/pareto.*"""
     from rich.progress import Progress
 
@@ -439,7 +454,7 @@ def pareto(file, out_dir, points, factor, workers, scheduler):
     from hatopt.studies import sweep as engine
 
     out_dir = _out_dir(out_dir)
-    problem = _load(file)
+    problem = _load(file, budget=budget)
     try:
         publish.check_writable(out_dir / problem.name)
     except publish.OutputError as exc:
@@ -573,10 +588,11 @@ def _duration_words(problem) -> str:
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print the validated problem with defaults filled in.")
-def validate(files, as_json):
-    """Check problem FILES against the schema without solving."""
+@_budget_option
+def validate(files, as_json, budget):
+    """Check problem FILES against the schema and the budget (problem.budget) without solving."""
     for f in files:
-        problem = _load(f)
+        problem = _load(f, budget=budget)
         if as_json:
             out.print_json(json.dumps(problem.model_dump(mode="json")))
         else:
