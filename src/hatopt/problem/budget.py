@@ -1,7 +1,8 @@
 """What a problem will cost before any work starts: its size, and a budget it must fit.
 
 Every figure comes from the file alone (no model is built): the NLP's variables and
-constraints from the mesh, the scheme and the joints; the verifier's RK4 steps from the
+constraints from the mesh (the file's; with ``refine.max_intervals`` given in the file, that
+cap, the worst case of refinement), the scheme and the joints; the verifier's RK4 steps from the
 duration, the mesh and ``verify.rk4_step_s``; its dense samples; the coal distance
 evaluations from the duration and the (body, obstacle) pairs. Time and memory follow from
 them by rates measured on this project's 2-core machine (hat_3r, Hermite–Simpson: 11 s to
@@ -82,8 +83,9 @@ def estimate(problem) -> Estimate:
     """The size and cost of ``problem`` (a validated :class:`~hatopt.problem.Problem`)."""
     n = problem.robot.n_joints
     intervals = problem.transcription.intervals
-    if problem.refine is not None:  # refinement may grow the mesh up to its cap
-        intervals = max(intervals, problem.refine.max_intervals)
+    refine = problem.refine
+    if refine is not None and "max_intervals" in refine.model_fields_set:  # a cap the file chose: its worst case
+        intervals = max(intervals, refine.max_intervals)
     nodes = intervals * _points_per_interval(problem.transcription) + 1
     free = problem.duration_s == "free"
     duration = problem.duration_bounds_s[1] if free else float(problem.duration_s)
@@ -113,12 +115,14 @@ def estimate(problem) -> Estimate:
 
 def _culprit(problem, cost: Estimate) -> str:
     """The field whose value drives the larger part of the cost."""
+    refine = problem.refine
     clearance_s = COAL_S_PER_DISTANCE * cost.coal_distances
     rk4_s = RK4_S_PER_STEP * cost.rk4_steps
     if problem.scene is not None and cost.constraints > 2 * cost.variables * 3 and cost.build_s > rk4_s:
         return "scene.obstacles"  # the clearance rows outnumber the rest
     if cost.build_s >= max(rk4_s, clearance_s) or cost.memory_bytes > MAX_BYTES:
-        if problem.refine is not None and problem.refine.max_intervals > problem.transcription.intervals:
+        if refine is not None and "max_intervals" in refine.model_fields_set \
+                and refine.max_intervals > problem.transcription.intervals:
             return "refine.max_intervals"
         return "transcription.intervals"
     if clearance_s > rk4_s:
