@@ -20,7 +20,6 @@ import pytest
 from conftest import ROOT
 
 HAT = ROOT / "problems" / "hat_3r.yaml"
-HEAD = ROOT / "problems" / "hat_3r_head.yaml"  # ~150 iterations: still solving when the signal lands
 EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
@@ -66,11 +65,15 @@ def test_a_signal_while_python_imports_is_one_line(signum):
 
 
 def test_sigterm_while_the_solver_iterates_exits_143_and_writes_nothing(tmp_path):
+    """hat_3r at 200 intervals: built in ~2 s, ~30 iterations of ~25 ms, so the solve is still
+    running when the signal lands on the first iteration's line (had it finished: exit 0)."""
+    path = tmp_path / "hat.yaml"
+    path.write_text(HAT.read_text().replace("intervals: 50", "intervals: 200"))
     out = tmp_path / "out"
-    code, lines, stdout = _signalled([sys.executable, "-m", "hatopt", "solve", HEAD, "--out", out, "--no-plots"],
-                                     r" iteration \d+$", signal.SIGTERM, env={"HATOPT_PROGRESS_LINES": "1"})
+    code, lines, stdout = _signalled([sys.executable, "-m", "hatopt", "solve", path, "--out", out, "--no-plots"],
+                                     r" iteration 1$", signal.SIGTERM, env={"HATOPT_PROGRESS_LINES": "1"})
     assert code == 143, lines
-    progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r_head: ")
+    progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r: ")
     others = [line for line in lines if not progress.match(line)]
     assert others == ["terminated (SIGTERM): the problem being solved wrote nothing; earlier results are intact"], \
         lines
