@@ -201,24 +201,6 @@ class Result:
         raise ValueError(f"a {kind} figure is drawn for {'arms in 3-D' if kind == 'path3d' else 'planar arms'}")
 
 
-def _owned_files(keep_figures: bool):
-    """Which files of a result folder a solve's set owns (replaced or removed by a new set):
-    the reports, plans, CSVs and timings, and the figures unless ``keep_figures`` (--no-plots
-    keeps the figures drawn before, as report.md embeds them)."""
-    from hatopt.outputs.export import PLANS_FILE, PROBLEM_FILE
-    from hatopt.outputs.plots import solution_figures
-    from hatopt.outputs.report import TIMINGS_FILE
-
-    names = {"report.json", "report.md", PROBLEM_FILE, PLANS_FILE, TIMINGS_FILE}
-    figures = set(solution_figures(True)) | set(solution_figures(False))
-
-    def owned(name: str) -> bool:
-        return (name in names or (name.startswith("trajectory_") and name.endswith(".csv"))
-                or (name in figures and not keep_figures))
-
-    return owned
-
-
 def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_stage=None) -> Result:
     """Plan ``problem`` with both planners (IK + quintic baseline, collocation optimum) and verify
     both with the same checks.
@@ -268,3 +250,21 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     return Result(problem, source, report, timings,
                   PlannerResult("baseline", plans.baseline.trajectory, plans.baseline_verdict, baseline_record),
                   PlannerResult("collocation", optimum.trajectory, plans.verdict, record), task, plans)
+
+
+def _owned_files(keep_figures: bool):
+    """Which files of a result folder a solve's set owns (replaced or removed by a new set):
+    the reports, plans, CSVs and timings, and the figures unless ``keep_figures`` (--no-plots
+    keeps the figures drawn before, as report.md embeds them)."""
+    from hatopt.outputs.export import PLANS_FILE, PROBLEM_FILE
+    from hatopt.outputs.plots import solution_figures
+    from hatopt.outputs.report import TIMINGS_FILE
+
+    names = {"report.json", "report.md", PROBLEM_FILE, PLANS_FILE, TIMINGS_FILE}
+    figures = set(solution_figures(True)) | set(solution_figures(False))
+
+    def owned(name: str) -> bool:
+        return (name in names or (name.startswith("trajectory_") and name.endswith(".csv"))
+                or (name in figures and not keep_figures))
+
+    return owned

@@ -463,7 +463,7 @@ class Problem(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
-        self.robot.check(self, self._goal_and_duration_issues())
+        self.robot.check(self, self._goal_and_duration_issues() + ([] if self.hat is None else self.hat.issues()))
         return self
 
     def _goal_and_duration_issues(self) -> list[Issue]:
@@ -472,8 +472,6 @@ class Problem(Strict):
         if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
             issues.append(Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
-        if self.hat is not None:
-            issues += self.hat.issues()
         low, high = self.duration_bounds_s
         if low >= high:
             issues.append(Issue(("duration_bounds_s",), f"lower bound {low:g} s is not below the upper bound "
