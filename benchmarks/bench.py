@@ -24,7 +24,7 @@ Cases (each timed over ``repeats`` runs; the median and the spread are reported)
   short mode: the plain path only).
 * **hat_3r_min_time** (full mode): minimum-time placement, ``duration_s: free``, on its file's
   mesh, warm-started from the shortest feasible time-scaled quintic.
-* **cli**: ``python -m hatopt solve problems/hat_3r.yaml --out TMP`` as a subprocess, cold
+* **cli**: ``python -m hatopt solve problems/tutorial_bare_arm.yaml --out TMP`` as a subprocess, cold
   start, with plots (and once more with ``--no-plots`` to show what the plots cost).
 * **verify** of the N = 50 plan (Python RK4 over ``pin.aba``).
 
@@ -61,7 +61,7 @@ import numpy as np
 from hatopt.outputs.files import write_text
 
 DEFAULT_OUT = Path("results") / "bench.json"
-HAT_FILE = Path("problems") / "hat_3r.yaml"
+HAT_FILE = Path("problems") / "tutorial_bare_arm.yaml"  # the bare 3R arm; its cases are named hat_3r
 FULL_INTERVALS = (25, 50, 100, 200, 400)
 SHORT_INTERVALS = (25, 50)
 DEFAULT_REPEATS = {"full": 5, "short": 2}
@@ -166,7 +166,7 @@ def machine_info() -> dict:
 
 
 def _find_hat_file() -> Path:
-    """problems/hat_3r.yaml from the working directory, else from the source checkout."""
+    """problems/tutorial_bare_arm.yaml from the working directory, else from the source checkout."""
     for root in (Path.cwd(), Path(__file__).resolve().parents[1]):
         if (root / HAT_FILE).is_file():
             return (root / HAT_FILE).resolve()
@@ -534,7 +534,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
             print(f"[bench {time.perf_counter() - started:6.1f} s] {message}", file=sys.stderr, flush=True)
 
     hat_file = _find_hat_file()
-    hat = load_problem(hat_file)
+    hat = load_problem(hat_file).model_copy(update={"name": "hat_3r"})  # the bench's name for the bare 3R arm
     intervals = SHORT_INTERVALS if short else FULL_INTERVALS
     cli_runs = 1 if short else max(3, repeats)
 

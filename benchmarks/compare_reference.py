@@ -35,7 +35,7 @@ KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 
 def hard_variant(N: int):
     """hat_3r with 10 rad/s joints and weak motors (6 / 4 / 1.5 N·m; the quintic needs 8.3 at the shoulder)."""
-    p = load_problem(ROOT / "problems/hat_3r.yaml")
+    p = load_problem(ROOT / "problems/tutorial_bare_arm.yaml")
     limits = p.robot.joint_limits.model_copy(update={"velocity_rad_s": 10.0, "torque_Nm": [6.0, 4.0, 1.5]})
     return with_mesh(p.model_copy(update={"robot": p.robot.model_copy(update={"joint_limits": limits})}), N)
 

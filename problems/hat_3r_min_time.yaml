@@ -22,30 +22,41 @@ robot:
     torque_Nm: [12.0, 6.0, 2.0]          # assumed: shoulder, elbow and wrist servos
 
 hat:
-  # Held at the right-most edge of the brim; the brim lies along the gripper's x axis
-  # (the last link, continued). The values are in the gripper frame.
-  mass_kg: 0.2                           # assumed: a light felt hat
-  com_m: [0.15, -0.03, 0.0]              # assumed: mid-brim, 3 cm towards the crown; the crown
-                                         #   is on the gripper's -y side, which is up at the goal
-  inertia_kg_m2: [2.0e-4, 8.0e-4, 8.0e-4]  # assumed, about the centre of mass
-  brim_width_m: 0.3
-  crown_width_m: 0.16
-  crown_height_m: 0.1
+  # Held at the brim's edge (the grip); the brim lies along the gripper's x axis (the last link,
+  # continued), the crown on the gripper's -y side, which is up at the goal. Sizes assumed: a
+  # small felt hat. Mass, centre of mass and inertia follow from the shape (thin shells).
+  brim: {radius_m: 0.15, thickness_m: 0.01}            # radius: from the crown's axis to the gripped edge
+  crown: {radius_m: 0.075, height_m: 0.1, wall_m: 0.005}  # hollow: the opening's radius, the height
+                                                        #   above the brim's mid-plane, walls and top
+  areal_density_kg_m2: 1.6                             # assumed: stiff felt (0.19 kg in all)
 
 start:
   q_deg: [-90, 0, 0]                     # assumed: arm hanging straight down, hat in hand
 
 goal:
-  # The brim's gripped edge 0.5 m straight above the shoulder (tutorial). Orientation 180°:
-  # the last link, and with it the brim, points in -x, towards the head, so the hat lies
-  # over the head with the hand at its outer edge; at 0° the hat would hang off to the side.
-  frame: gripper
-  position_m: [0.0, 0.5]
-  orientation_deg: 180
+  # The hat on the head: crown's axis through the head's top, brim level, lowered until the
+  # crown's opening meets the head; the resting height is computed from the shapes (report.json
+  # "resting": the gripped edge ends 0.4997 m above the shoulder, the tutorial's 0.5 m within
+  # 0.3 mm). The motion ends with a straight descent along the crown's axis (the last 5 cm
+  # within 2 mm of it, imposed over the last quarter of the motion).
+  place_on: head
+  descent_m: 0.05
+  descent_time_fraction: 0.25
   ik_branch: closest                     # the IK branch nearest the start in joint space
 
 duration_s: free                         # minimise the duration ...
 duration_bounds_s: [0.3, 5.0]            # ... within these bounds (s)
+
+scene:
+  # The humanoid's own body in the arm's plane (assumed sizes). The arm keeps 2 cm from both, the
+  # hat 2 cm from the torso; against the head the hat's brim and the crown's outside must clear it
+  # (they end a few millimetres from it), and only the crown's inside may touch it (at most 1 mm
+  # deep): that is where the hat rests.
+  margin_m: 0.02                         # required clearance, any link or hat part to any obstacle
+  link_radius_m: 0.025                   # links are capsules of this radius
+  obstacles:
+    head: {type: circle, center_m: [-0.15, 0.445], radius_m: 0.09}   # top at y = 0.535 m
+    torso: {type: box, center_m: [-0.2, -0.25], size_m: [0.24, 0.5]}  # x -0.32..-0.08, y -0.5..0
 
 transcription:
   method: hermite-simpson

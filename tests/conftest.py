@@ -58,4 +58,4 @@ def run_cli(*args, cwd=None):
 
 @pytest.fixture(scope="session")
 def hat_3r() -> Solved:
-    return solved(ROOT / "problems" / "hat_3r.yaml")
+    return solved(ROOT / "problems" / "tutorial_bare_arm.yaml")

@@ -16,7 +16,7 @@ from conftest import ROOT
 from hatopt.outputs.report import OutputCollision
 from hatopt.problem import ProblemError
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 SMALL_MESH = 10  # the README's example on a coarse mesh: the same calls, a faster solve
 
 
@@ -28,23 +28,23 @@ def _readme_example() -> str:
 
 
 def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
-    """The block is exec'd unchanged in a folder holding problems/hat_3r.yaml (on a coarse mesh);
+    """The block is exec'd unchanged in a folder holding problems/tutorial_bare_arm.yaml (on a coarse mesh);
     it asserts itself that the reloaded plan samples like the solved one."""
     (tmp_path / "problems").mkdir()
     text = HAT.read_text()
     assert "intervals: 50" in text
-    (tmp_path / "problems" / "hat_3r.yaml").write_text(text.replace("intervals: 50", f"intervals: {SMALL_MESH}"))
+    (tmp_path / "problems" / "tutorial_bare_arm.yaml").write_text(text.replace("intervals: 50", f"intervals: {SMALL_MESH}"))
     monkeypatch.chdir(tmp_path)
     exec(compile(_readme_example(), "README.md:api-example", "exec"), {"__name__": "readme_example"})
     printed = capsys.readouterr().out
     assert "baseline: feasible True" in printed and "collocation: feasible" in printed
-    folder = tmp_path / "results" / "hat_3r"
+    folder = tmp_path / "results" / "tutorial_bare_arm"
     for name in ("report.json", "report.md", "problem.json", "plans.npz", "timings.json", "joints.png",
                  "snapshots.png", "animation.gif", "animation.html"):
         assert (folder / name).is_file(), name
     assert (tmp_path / "hat_3r_torques.png").stat().st_size > 20_000
     report = json.loads((folder / "report.json").read_text())
-    assert report["source"] == "problems/hat_3r.yaml" and report["transcription"]["intervals"] == SMALL_MESH
+    assert report["source"] == "problems/tutorial_bare_arm.yaml" and report["transcription"]["intervals"] == SMALL_MESH
 
 
 @pytest.fixture(scope="module")
@@ -66,10 +66,10 @@ def test_solve_gives_both_plans_judged_and_the_report(solved):
 
 
 def test_saved_plans_reload_exactly_and_a_foreign_folder_is_refused(solved, tmp_path):
-    files = solved.save(tmp_path / "hat_3r", plots=False)
+    files = solved.save(tmp_path / "tutorial_bare_arm", plots=False)
     assert {f.name for f in files} == {"report.json", "report.md", "problem.json", "plans.npz", "timings.json",
                                        "trajectory_baseline.csv", "trajectory_collocation.csv"}
-    saved = hatopt.load_plans(tmp_path / "hat_3r")
+    saved = hatopt.load_plans(tmp_path / "tutorial_bare_arm")
     assert saved.problem == solved.problem
     t = np.concatenate([np.linspace(0.0, 2.0, 1001), solved.optimum.trajectory.knots])
     for name, trajectory in solved.trajectories.items():
@@ -77,10 +77,10 @@ def test_saved_plans_reload_exactly_and_a_foreign_folder_is_refused(solved, tmp_
         for key in ("q", "v", "a", "tau"):
             assert np.array_equal(again[key], first[key]), (name, key)
     other = dataclasses.replace(solved, source=str(tmp_path / "elsewhere.yaml"))  # another file, same name:
-    before = {p.name: p.read_bytes() for p in (tmp_path / "hat_3r").iterdir()}
+    before = {p.name: p.read_bytes() for p in (tmp_path / "tutorial_bare_arm").iterdir()}
     with pytest.raises(OutputCollision, match="holds the results of"):
-        other.save(tmp_path / "hat_3r", plots=False)
-    assert {p.name: p.read_bytes() for p in (tmp_path / "hat_3r").iterdir()} == before
+        other.save(tmp_path / "tutorial_bare_arm", plots=False)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "tutorial_bare_arm").iterdir()} == before
 
 
 def test_an_impossible_problem_is_a_result_with_reasons(tmp_path):

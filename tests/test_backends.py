@@ -28,7 +28,7 @@ from hatopt.task import resolve
 from hatopt.planners.schemes import make_scheme
 from hatopt.planners.backends import solve_nlp
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 
 
 def _knot_gap(a, b) -> float:
@@ -161,7 +161,7 @@ def test_variants_of_a_problem_share_one_solver_and_get_the_fresh_answer():
 def test_cli_backend_option_solves_with_fatrop(tmp_path):
     result = run_cli("solve", HAT, "--backend", "fatrop", "--no-plots", "--out", tmp_path)
     assert result.returncode == 0, result.stderr
-    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
+    report = json.loads((tmp_path / "tutorial_bare_arm" / "report.json").read_text())
     entry = report["planners"]["collocation"]
     assert entry["solver_backend"] == "fatrop" and entry["solver_status"] == "SOLVER_RET_SUCCESS"
     assert entry["feasible"]

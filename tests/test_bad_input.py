@@ -1,7 +1,7 @@
 """Bad problem files get exit code 2 and one clear line naming file, field, line and reason.
 
 Every file in ``tests/bad_problems/`` breaks one thing in a small copy of
-``problems/hat_3r.yaml``; :data:`EXPECTED` holds the fragment its message must contain.
+``problems/tutorial_bare_arm.yaml``; :data:`EXPECTED` holds the fragment its message must contain.
 The files too big or too hostile to commit (an alias bomb, a 50 MB file, a device, very
 deep nesting) are generated here into ``tmp_path``.
 """
@@ -173,7 +173,7 @@ def test_alias_bomb_is_refused_in_bounded_memory():
 
 
 def test_alias_bomb_inside_a_real_problem_is_refused():
-    text = (ROOT / "problems" / "hat_3r.yaml").read_text() + "\n" + _billion_laughs()
+    text = (ROOT / "problems" / "tutorial_bare_arm.yaml").read_text() + "\n" + _billion_laughs()
     with pytest.raises(ProblemError, match=r"a4\.1 \(line 62\): more than 20000 values .*alias bomb"):
         parse_problem(text, "bomb.yaml")
 
@@ -181,7 +181,7 @@ def test_alias_bomb_inside_a_real_problem_is_refused():
 def test_huge_file_is_refused_by_size_without_being_read(tmp_path, monkeypatch):
     path = tmp_path / "huge.yaml"
     with path.open("wb") as handle:  # 50 MB, sparse: a valid start then zeros
-        handle.write((ROOT / "problems" / "hat_3r.yaml").read_bytes())
+        handle.write((ROOT / "problems" / "tutorial_bare_arm.yaml").read_bytes())
         handle.truncate(50 * 2**20)
     started = time.perf_counter()
     result = run_cli("validate", path)
@@ -250,7 +250,7 @@ if __name__ == "__main__":  # regenerate nothing; print the messages, to update 
 def test_solver_options_the_solver_refuses_are_bad_input(tmp_path, solver, fragment):
     """Option names are the solvers' own (hundreds of them), so they are checked by the solver:
     still one line, exit code 2, nothing written."""
-    text = (ROOT / "problems" / "hat_3r.yaml").read_text().replace("solver:\n  max_iter: 500", f"solver: {solver}")
+    text = (ROOT / "problems" / "tutorial_bare_arm.yaml").read_text().replace("solver:\n  max_iter: 500", f"solver: {solver}")
     path = tmp_path / "options.yaml"
     path.write_text(text)
     result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
@@ -271,7 +271,7 @@ def test_solver_options_the_solver_refuses_are_bad_input(tmp_path, solver, fragm
 def test_solver_options_hatopt_refuses_before_any_solver_is_built(tmp_path, option, fragment):
     """Options that touch files, values out of their range and solvers this installation lacks:
     refused by validation (exit 2, one line naming the option), so nothing is echoed or written."""
-    text = (ROOT / "problems" / "hat_3r.yaml").read_text().replace("solver:\n  max_iter: 500",
+    text = (ROOT / "problems" / "tutorial_bare_arm.yaml").read_text().replace("solver:\n  max_iter: 500",
                                                                     f"solver:\n  max_iter: 500\n  ipopt: {option}")
     path = tmp_path / "options.yaml"
     path.write_text(text)

@@ -14,7 +14,7 @@ from hatopt.pipeline import plan, solve_problem
 from hatopt.problem import Discretisation as Transcription, Refine, load_problem
 from hatopt.task import resolve
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 
 
 def _variant(path=HAT, **updates):
@@ -117,9 +117,9 @@ def test_head_problem_baseline_hits_the_head_and_the_optimum_keeps_the_margin():
 def test_pareto_sweep_from_the_minimum_time(tmp_path):
     result = run_cli("pareto", HAT, "--points", "3", "--factor", "2.5", "--out", tmp_path)
     assert result.returncode == 0, result.stderr
-    data = json.loads((tmp_path / "hat_3r" / "pareto.json").read_text())
+    data = json.loads((tmp_path / "tutorial_bare_arm" / "pareto.json").read_text())
     durations = [p["duration_s"] for p in data["points"]]
     efforts = [p["effort"] for p in data["points"]]
     assert durations[0] > data["minimum_time_s"] and durations[-1] == pytest.approx(2.5 * data["minimum_time_s"])
     assert efforts[0] > efforts[-1]  # more time, less effort
-    assert (tmp_path / "hat_3r" / "pareto.png").stat().st_size > 10_000
+    assert (tmp_path / "tutorial_bare_arm" / "pareto.png").stat().st_size > 10_000

@@ -8,7 +8,7 @@ import pytest
 
 from conftest import ROOT, run_cli
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 
 
 def _variant(tmp_path, name, old, new):
@@ -22,7 +22,7 @@ def _variant(tmp_path, name, old, new):
 def test_solve_feasible_problem_exits_0_and_writes_the_contract_files(tmp_path):
     result = run_cli("solve", HAT, "--out", tmp_path, "--no-plots")
     assert result.returncode == 0, result.stderr
-    folder = tmp_path / "hat_3r"
+    folder = tmp_path / "tutorial_bare_arm"
     report = json.loads((folder / "report.json").read_text())
     for planner in ("baseline", "collocation"):
         entry = report["planners"][planner]
@@ -86,7 +86,7 @@ def test_solver_failure_exits_1(tmp_path):
     path = _variant(tmp_path, "too_fast", "duration_s: 2.0", "duration_s: 0.8")  # keeps name: hat_3r
     result = run_cli("solve", path, "--out", tmp_path, "--no-plots")
     assert result.returncode == 1, result.stdout + result.stderr
-    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
+    report = json.loads((tmp_path / "tutorial_bare_arm" / "report.json").read_text())
     assert report["planners"]["collocation"]["feasible"] is False
     assert report["planners"]["collocation"]["solver_status"] == "Infeasible_Problem_Detected"
     assert "locally infeasible" in " ".join(result.stderr.split())
@@ -113,13 +113,13 @@ def test_impossible_problems_are_diagnosed_before_the_solver(tmp_path, old, new,
     result = run_cli("solve", path, "--out", tmp_path, "--no-plots")
     assert result.returncode == 1
     assert fragment in " ".join(result.stderr.split()), result.stderr
-    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())
+    report = json.loads((tmp_path / "tutorial_bare_arm" / "report.json").read_text())
     assert report["impossible"] is True and any(fragment in r for r in report["reasons"])
 
 
 def test_validate_and_eom_commands():
     result = run_cli("validate", *sorted((ROOT / "problems").glob("*.yaml")))
-    assert result.returncode == 0 and "hat_3r.yaml: ok (3 joints" in result.stdout
+    assert result.returncode == 0 and "tutorial_bare_arm.yaml: ok (3 joints" in result.stdout
     result = run_cli("eom", "--states", "3")
     assert result.returncode == 0
     assert "NEITHER" in result.stdout
@@ -137,11 +137,11 @@ def test_compare_writes_a_table_across_problems(tmp_path):
 
 
 def test_profile_prints_where_the_solve_time_went(tmp_path):
-    result = run_cli("solve", ROOT / "problems" / "hat_3r.yaml", "--out", tmp_path, "--no-plots", "--profile")
+    result = run_cli("solve", ROOT / "problems" / "tutorial_bare_arm.yaml", "--out", tmp_path, "--no-plots", "--profile")
     assert result.returncode == 0, result.stderr
     assert "evaluations: nlp_hess_l" in result.stdout and "solver + linear algebra" in result.stdout
-    timings = json.loads((tmp_path / "hat_3r" / "timings.json").read_text())["planners"]["collocation"]
-    report = json.loads((tmp_path / "hat_3r" / "report.json").read_text())["planners"]["collocation"]
+    timings = json.loads((tmp_path / "tutorial_bare_arm" / "timings.json").read_text())["planners"]["collocation"]
+    report = json.loads((tmp_path / "tutorial_bare_arm" / "report.json").read_text())["planners"]["collocation"]
     split = timings["split"]
     # Ipopt evaluates the exact Hessian once per iteration: the split comes from this very solve
     assert split["calls"]["nlp_hess_l"] == report["iterations"]

@@ -16,7 +16,7 @@ import hatopt
 from conftest import ROOT, run_cli
 from hatopt.outputs.export import uniform_times
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 RATE = 250.0
 
 
@@ -24,7 +24,7 @@ RATE = 250.0
 def folder(tmp_path_factory):
     """hat_3r on a small mesh, solved and saved (no figures) as `hatopt solve` would."""
     result = hatopt.solve(hatopt.load(HAT, transcription={"intervals": 12}))
-    target = tmp_path_factory.mktemp("export") / "hat_3r"
+    target = tmp_path_factory.mktemp("export") / "tutorial_bare_arm"
     result.save(target, plots=False)
     return target, result
 
@@ -109,7 +109,7 @@ def test_view_serves_the_folder_until_ctrl_c(folder):
         with urllib.request.urlopen(url, timeout=30) as response:
             assert response.status == 200 and response.read() == b"<!doctype html><title>hatopt</title>page"
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/report.json", timeout=30) as response:
-            assert json.loads(response.read())["problem"] == "hat_3r"
+            assert json.loads(response.read())["problem"] == "tutorial_bare_arm"
         process.send_signal(signal.SIGINT)
         process.wait(timeout=30)
     finally:

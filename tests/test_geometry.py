@@ -55,7 +55,8 @@ def test_scene_schema_refuses_unknown_keys_and_reads_tagged_shapes():
                                                 "bar": {"type": "capsule", "a_m": [0, 0], "b_m": [1, 0],
                                                         "radius_m": 0.02}}})
     assert isinstance(scene.obstacles["head"], Circle) and isinstance(scene.obstacles["bar"], Capsule)
-    assert (scene.margin_m, scene.link_radius_m, scene.brim_thickness_m) == (0.02, 0.025, 0.01)
+    assert (scene.margin_m, scene.link_radius_m, scene.brim_thickness_m) == (0.02, 0.025, None)
+    assert HAT.section(scene.brim_thickness_m).brim_thickness == 0.01
     bad = [
         {"obstacles": {"head": {"type": "circle", "center_m": [0, 1], "radius_m": 0.1, "colour": "red"}}},
         {"obstacles": {"head": {"type": "circle", "center_m": [0, 1], "radius_m": 0.0}}},

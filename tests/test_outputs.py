@@ -17,20 +17,20 @@ from hatopt.outputs import report as report_module
 from hatopt.pipeline import solve_problem
 from hatopt.problem import load_problem
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 def test_two_runs_give_identical_reports(tmp_path):
     """Every file but timings.json is the same bytes (git status stays clean); the times are there."""
     problem = load_problem(HAT)
     first = solve_problem(problem, str(HAT), tmp_path / "a", plots=False)
     second = solve_problem(problem, str(HAT), tmp_path / "b", plots=False)
     assert first.report == second.report
-    names = {p.name for p in (tmp_path / "a" / "hat_3r").iterdir()}
+    names = {p.name for p in (tmp_path / "a" / "tutorial_bare_arm").iterdir()}
     assert names == {"report.json", "report.md", "problem.json", "plans.npz", "timings.json",
                      "trajectory_baseline.csv", "trajectory_collocation.csv"}
     for name in sorted(names - {"timings.json"}):
-        a, b = (tmp_path / x / "hat_3r" / name for x in "ab")
+        a, b = (tmp_path / x / "tutorial_bare_arm" / name for x in "ab")
         assert a.read_bytes() == b.read_bytes(), name
-    assert "solve_time_s" not in (tmp_path / "a" / "hat_3r" / "report.json").read_text()
+    assert "solve_time_s" not in (tmp_path / "a" / "tutorial_bare_arm" / "report.json").read_text()
     for outcome in (first, second):
         assert outcome.timings["planners"]["collocation"]["solve_time_s"] > 0
 
@@ -44,22 +44,22 @@ def test_a_folder_holding_another_files_results_is_refused(tmp_path):
     copy.write_text(HAT.read_text())
     out = tmp_path / "out"
     assert run_cli("solve", HAT, "--out", out, "--no-plots").returncode == 0
-    before = {p.name: p.read_bytes() for p in (out / "hat_3r").iterdir()}
+    before = {p.name: p.read_bytes() for p in (out / "tutorial_bare_arm").iterdir()}
     result = run_cli("solve", copy, "--out", out, "--no-plots")
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "holds the results of" in lines[0] and "--out" in lines[0] and "name:" in lines[0], \
         result.stderr
     assert str(HAT) in lines[0] and str(copy) in lines[0]
-    assert {p.name: p.read_bytes() for p in (out / "hat_3r").iterdir()} == before
-    relative = run_cli("solve", "problems/hat_3r.yaml", "--out", out, "--no-plots", cwd=ROOT)
+    assert {p.name: p.read_bytes() for p in (out / "tutorial_bare_arm").iterdir()} == before
+    relative = run_cli("solve", "problems/tutorial_bare_arm.yaml", "--out", out, "--no-plots", cwd=ROOT)
     assert relative.returncode == 0, relative.stderr
 
 
 def test_a_failure_while_writing_leaves_the_previous_results_intact(tmp_path, monkeypatch):
     problem = load_problem(HAT)
     solve_problem(problem, str(HAT), tmp_path, plots=False)
-    folder = tmp_path / "hat_3r"
+    folder = tmp_path / "tutorial_bare_arm"
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
 
     def broken_markdown(report, *args):  # the last text of the set fails after the others were made

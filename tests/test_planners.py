@@ -62,7 +62,7 @@ def test_optimum_is_feasible_and_beats_a_feasible_baseline(path):
 def test_hermite_simpson_defect_falls_at_least_eightfold_per_doubling():
     defects = []
     for n in (25, 50, 100):
-        run = solved(ROOT / "problems" / "hat_3r.yaml", transcription=Transcription(intervals=n))
+        run = solved(ROOT / "problems" / "tutorial_bare_arm.yaml", transcription=Transcription(intervals=n))
         assert run.result.success
         defects.append(max(run.verdict.max_interval_defect_q_rad, run.verdict.max_interval_defect_v_rad_s))
     assert defects[0] / defects[1] >= 8, defects

@@ -20,7 +20,7 @@ from hatopt.task import resolve
 from hatopt.planners.schemes import HermiteSimpson
 from hatopt.trajectory import PolynomialTrajectory
 
-PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "hat_3r.yaml"
+PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "tutorial_bare_arm.yaml"
 PNGS = ("workspace.png", "joints.png", "torques.png", "snapshots.png")
 
 

@@ -1,6 +1,6 @@
 """Property tests of the problem reader: whatever the text, ProblemError or a Problem, nothing else.
 
-(1) random YAML documents and random mutations of ``problems/hat_3r.yaml`` never raise
+(1) random YAML documents and random mutations of ``problems/tutorial_bare_arm.yaml`` never raise
 anything from ``parse_problem`` but :class:`ProblemError`, always as one line naming the
 source; (2) a random value in any numeric field either validates or is refused with a
 message naming that field.
@@ -22,7 +22,7 @@ from hatopt.problem import FreeDuration, Problem, ProblemError, parse_problem
 from hatopt.model.robots import Payload, planar_arm
 from hatopt.model.symbolic import SymbolicModel
 
-HAT_TEXT = (ROOT / "problems" / "hat_3r.yaml").read_text()
+HAT_TEXT = (ROOT / "problems" / "tutorial_bare_arm.yaml").read_text()
 HAT_DATA = yaml.safe_load(HAT_TEXT)
 SOURCE = "problems/random.yaml"
 

@@ -36,7 +36,7 @@ TALOS_JOINTS = [f"arm_left_{i}_joint" for i in range(1, 8)]
 
 
 def hat_model():
-    return load_problem(ROOT / "problems/hat_3r.yaml").build_model()
+    return load_problem(ROOT / "problems/tutorial_bare_arm.yaml").build_model()
 
 
 def talos_model():
@@ -103,7 +103,7 @@ def test_same_optimum_when_no_limit_is_active():
 def test_same_optimum_on_the_harder_hat_problem():
     """hat_3r with 10 rad/s joints and 6 / 4 / 1.5 N·m motors (the quintic needs 8.3 N·m at the
     shoulder), 200 intervals: joint and velocity limits are active along arcs."""
-    problem = load_problem(ROOT / "problems/hat_3r.yaml")
+    problem = load_problem(ROOT / "problems/tutorial_bare_arm.yaml")
     limits = problem.robot.joint_limits.model_copy(update={"velocity_rad_s": 10.0, "torque_Nm": [6.0, 4.0, 1.5]})
     problem = problem.model_copy(update={
         "robot": problem.robot.model_copy(update={"joint_limits": limits}),

@@ -26,7 +26,7 @@ from hatopt.studies.store import ResultStore  # noqa: E402
 from hatopt.studies.sweep import assign_workers, make_chunks, run_sweep, structure_key, warm_up  # noqa: E402
 from hatopt.task import resolve  # noqa: E402
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 FAST = """\
 base: {base}
 set:

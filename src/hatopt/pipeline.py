@@ -75,10 +75,15 @@ class Outcome:
 
 
 def path_constraint(task: Task) -> PathConstraint | None:
-    """The task's collision-avoidance constraints for the optimiser, or None without a scene."""
+    """The task's path constraints for the optimiser, or None without a scene: the clearance rows
+    and, for ``goal.place_on``, the final descent along the crown's axis (``planners.descent``)."""
     if task.scene is None:
         return None
-    function, names = clearance_function(task.model, task.scene, task.hat)
+    function, names = clearance_function(task.model, task.scene, task.hat, target=task.place_on)
+    if task.place_on is not None:
+        from hatopt.planners.descent import with_descent
+
+        return with_descent(task, function, names, CLEARANCE_GUARD_M)
     return PathConstraint(function, names, CLEARANCE_GUARD_M)
 
 
@@ -123,15 +128,20 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True) -> Pl
     baseline = plan_baseline(task, goal, duration)
     constraint = path_constraint(task)
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
+    warm = baseline.trajectory
+    if task.placement is not None:  # the hat goes on the head: start above it (planners.approach)
+        from hatopt.planners.approach import approach_warm_start
+
+        warm = approach_warm_start(task, warm)
     if problem.refine is not None:
         refine = problem.refine
-        refined = solve_refined(task, baseline.trajectory, refine.tolerance, refine.max_rounds,
+        refined = solve_refined(task, warm, refine.tolerance, refine.max_rounds,
                                 refine.max_intervals, on_iteration, constraint)
         result = refined.result
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
                                "rounds": refined.history}
     else:
-        result = transcribe_and_solve(task, baseline.trajectory, on_iteration, path_constraint=constraint)
+        result = transcribe_and_solve(task, warm, on_iteration, path_constraint=constraint)
 
     baseline_verdict = verify(task, baseline.trajectory) if judge_baseline else None
     verdict = verify(task, result.trajectory, solver_outcome(result))

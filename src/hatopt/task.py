@@ -80,6 +80,16 @@ class Task:
     def hat(self):
         return self.problem.hat
 
+    @property
+    def placement(self):
+        """Where the hat rests (``placement.Resting``) when the goal is ``place_on``, else None."""
+        return getattr(self.problem.goal, "resting", None) if hasattr(self.problem.goal, "place_on") else None
+
+    @property
+    def place_on(self) -> str | None:
+        """The obstacle the hat is put on (``goal.place_on``), or None."""
+        return getattr(self.problem.goal, "place_on", None)
+
     def with_problem(self, problem: Problem) -> Task:
         """The same model with another variant of the problem's settings (mesh, solver, duration)."""
         return resolve(problem, self.model)

@@ -29,6 +29,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from hatopt.problem.hat import CONTACT_PARTS, HULL_PARTS
 from hatopt.problem.obstacles import Box, Circle, Scene
 
 if TYPE_CHECKING:  # the hat's dimensions come from the problem file; only its type is needed here
@@ -89,11 +90,18 @@ def _rounded_box(name, frame, x, y, angle, half_a, half_b, radius, shares_start=
                 shares_start)
 
 
-def moving_bodies(model: pin.Model, scene: Scene, hat: Hat | None) -> list[Body]:
-    """The robot's moving parts: ``link1``..``linkN`` (capsules), then ``brim`` and ``crown``.
+def _hat_bodies(parts) -> list[Body]:
+    return [_rounded_box(p.name, GRIPPER_FRAME, *p.centre, 0.0, *p.half_sizes, 0.0) for p in parts]
+
+
+def moving_bodies(model: pin.Model, scene: Scene, hat: Hat | None, hull: bool = False) -> list[Body]:
+    """The robot's moving parts: ``link1``..``linkN`` (capsules), then the hat's parts.
 
     Link i rides on frame ``link{i}`` (at joint i, x along the link); the hat's parts on the
-    ``gripper`` frame. ``hat=None`` gives the links only.
+    ``gripper`` frame (``problem.hat.HatSection.parts``: ``brim`` and ``crown`` for a solid crown;
+    the brim either side of the opening, the crown's walls and top, outer and inner halves, for a
+    hollow one). ``hull=True``: the hat as two rectangles containing it (``HatSection.hull``).
+    ``hat=None`` gives the links only.
     """
     lengths = link_lengths(model)
     rho = scene.link_radius_m
@@ -101,11 +109,25 @@ def moving_bodies(model: pin.Model, scene: Scene, hat: Hat | None) -> list[Body]
                            shares_start=i > 0)
               for i, length in enumerate(lengths)]
     if hat is not None:
-        w, t = hat.brim_width_m, scene.brim_thickness_m
-        bodies.append(_rounded_box("brim", GRIPPER_FRAME, w / 2, 0.0, 0.0, w / 2, t / 2, 0.0))
-        cw, ch = hat.crown_width_m, hat.crown_height_m
-        bodies.append(_rounded_box("crown", GRIPPER_FRAME, w / 2, -ch / 2, 0.0, cw / 2, ch / 2, 0.0))
+        section = hat.section(scene.brim_thickness_m)
+        bodies += _hat_bodies(section.hull() if hull else section.parts())
     return bodies
+
+
+CONTACT_PENETRATION_M = 1e-3  # the crown's inside may press this far into the head it rests on
+
+
+def required_clearance(body: str, obstacle: str, scene: Scene, target: str | None) -> float:
+    """The clearance the pair must keep (m; negative: a penetration allowed).
+
+    Every pair keeps ``scene.margin_m``, except against the obstacle the hat is put on
+    (``target``, ``goal.place_on``): there the crown's inside (``problem.hat.CONTACT_PARTS``) may
+    touch it, up to :data:`CONTACT_PENETRATION_M`, and the hat's other parts (brim, the crown's
+    outside) must clear it (>= 0, they rest millimetres from it). The links keep the margin.
+    """
+    if target is None or obstacle != target or body.startswith("link") or body in HULL_PARTS:
+        return scene.margin_m
+    return -CONTACT_PENETRATION_M if body in CONTACT_PARTS else 0.0
 
 
 def obstacle_bodies(scene: Scene) -> list[Body]:
@@ -304,28 +326,43 @@ def _require_planar(model: pin.Model) -> None:
                                   "coal_clearance works in 3-D")
 
 
-def _components(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, shared: bool = False):
+def _components(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, shared: bool = False,
+                target: str | None = None):
     """All constraint expressions in q with their names (constant ones included).
 
+    With a ``target`` (the obstacle the hat is put on) the rows are: the links and the hat's hull
+    (two rectangles containing it: fewer rows, still conservative) against every obstacle, with the
+    margin; and the hat's exact parts against the target, each pair with its own required
+    clearance (:func:`required_clearance`). The planner imposes the hull-target rows before the
+    final descent and the exact-target rows during it (``planners.descent``).
     ``shared=False`` leaves out a link's first centre-line point, the previous link's last one
     (same point, same radius: the same constraint); ``True`` keeps it, for per-pair bounds.
     """
     placements = {}
-    moving = []
-    for body in moving_bodies(model, scene, hat):
-        if body.frame not in placements:
-            p, R = sym.frame_placement(body.frame)(q)
-            placements[body.frame] = (p, R)
-        moving.append(_Placed(body, *placements[body.frame]))
+
+    def placed(bodies):
+        out = []
+        for body in bodies:
+            if body.frame not in placements:
+                placements[body.frame] = sym.frame_placement(body.frame)(q)
+            out.append(_Placed(body, *placements[body.frame]))
+        return out
+
+    exact = placed(moving_bodies(model, scene, hat))
+    hull = placed(moving_bodies(model, scene, hat, hull=True)) if target is not None else exact
     fixed = [_Placed(b) for b in obstacle_bodies(scene)]
-    m = scene.margin_m
-    reach = max(m, COVER_MARGIN_FLOOR_M)
+    if target is None:
+        pairs = [(part, obst) for part in exact for obst in fixed]
+    else:
+        pairs = ([(part, obst) for part in hull for obst in fixed]
+                 + [(part, obst) for part in exact for obst in fixed
+                    if obst.body.name == target and not part.body.name.startswith("link")])
     exprs, names = [], []
-    for part in moving:
-        P = part.body
-        samples = None
-        for obst in fixed:
+    for part, obst in pairs:
             O = obst.body
+            P = part.body
+            m = required_clearance(P.name, O.name, scene, target)
+            reach = max(m, COVER_MARGIN_FLOOR_M)
             pair = f"{P.name}/{O.name}"
             if O.kind == "disc":
                 exprs.append(part.sd(obst.c) - O.radius - m)
@@ -338,9 +375,7 @@ def _components(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, shared:
             for k, (lx, ly) in enumerate(O.vertices()):  # (b) O's vertices
                 exprs.append(part.sd(obst.world(lx, ly)) - O.radius - m)
                 names.append(f"{pair}:{O.name}.{O.vertex_label()}{k + 1}")
-            if samples is None:
-                samples = interior_samples(P.hx, P.hy, P.radius, m)
-            for j, (lx, ly, d) in enumerate(samples):  # (c) points inside P
+            for j, (lx, ly, d) in enumerate(interior_samples(P.hx, P.hy, P.radius, m)):  # (c) points inside P
                 if j == 0 and P.shares_start and P.kind == "segment" and not shared:
                     continue
                 exprs.append(obst.sd(part.world(lx, ly)) - d - reach)
@@ -352,9 +387,9 @@ _FUNCTIONS: dict = {}  # (kind, id(model), id(sym), scene, hat) -> (model, sym, 
 _MAX_FUNCTIONS = 32
 
 
-def _build_function(model, sym, scene, hat, full: bool):
+def _build_function(model, sym, scene, hat, full: bool, target: str | None = None):
     q = casadi.SX.sym("q", model.nq)
-    exprs, names = _components(model, sym, scene, hat, q, shared=full)
+    exprs, names = _components(model, sym, scene, hat, q, shared=full, target=target)
     keep, kept_names = [], []
     for e, name in zip(exprs, names):
         e = casadi.SX(e)
@@ -372,30 +407,33 @@ def _build_function(model, sym, scene, hat, full: bool):
     return casadi.Function("clearance", [q], [g], ["q"], ["g"]), kept_names
 
 
-def _cached_function(model, scene, hat, sym, full: bool):
+def _cached_function(model, scene, hat, sym, full: bool, target: str | None = None):
     from hatopt.model.symbolic import SymbolicModel
 
     _require_planar(model)
-    key = (full, id(model), id(sym), scene.model_dump_json(), None if hat is None else hat.model_dump_json())
+    key = (full, id(model), id(sym), scene.model_dump_json(), None if hat is None else hat.model_dump_json(),
+           target)
     hit = _FUNCTIONS.get(key)
     if hit is None or hit[0] is not model or hit[1] is not sym:
-        f, names = _build_function(model, SymbolicModel(model) if sym is None else sym, scene, hat, full)
+        f, names = _build_function(model, SymbolicModel(model) if sym is None else sym, scene, hat, full, target)
         if len(_FUNCTIONS) >= _MAX_FUNCTIONS:
             _FUNCTIONS.pop(next(iter(_FUNCTIONS)))
         hit = _FUNCTIONS[key] = (model, sym, f, names)
     return hit[2], list(hit[3])
 
 
-def clearance_function(model: pin.Model, scene: Scene, hat: Hat | None, sym=None):
+def clearance_function(model: pin.Model, scene: Scene, hat: Hat | None, sym=None, target: str | None = None):
     """``(casadi.Function q -> g, names)``: the constraints of :func:`clearance_constraints`.
 
-    Built once per (model, sym, scene, hat) and cached, so calling it at every node is cheap.
+    Built once per (model, sym, scene, hat, target) and cached, so calling it at every node is cheap.
+    ``target``: the obstacle the hat is put on (``goal.place_on``), see :func:`required_clearance`.
     """
-    return _cached_function(model, scene, hat, sym, full=False)
+    return _cached_function(model, scene, hat, sym, full=False, target=target)
 
 
-def clearance_constraints(model: pin.Model, sym, scene: Scene, hat: Hat | None, q):
-    """Smooth path constraints ``(g(q), names)``: g >= 0 implies clearance >= ``scene.margin_m``.
+def clearance_constraints(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, target: str | None = None):
+    """Smooth path constraints ``(g(q), names)``: g >= 0 implies clearance >= ``scene.margin_m``
+    (with a ``target``: each pair's :func:`required_clearance`).
 
     ``sym`` is a :class:`~hatopt.symbolic.SymbolicModel` of ``model``; ``q`` a CasADi vector
     (SX or MX, e.g. the state at one collocation node) or numbers (then g is a DM). Each name
@@ -404,11 +442,12 @@ def clearance_constraints(model: pin.Model, sym, scene: Scene, hat: Hat | None, 
     against a torso too close) raises ``ValueError``. The formulation and its proof:
     docs/clearance.md.
     """
-    f, names = clearance_function(model, scene, hat, sym)
+    f, names = clearance_function(model, scene, hat, sym, target)
     return f(q), names
 
 
-def smooth_pair_clearance(model: pin.Model, scene: Scene, hat: Hat | None, q, sym=None) -> dict[str, np.ndarray]:
+def smooth_pair_clearance(model: pin.Model, scene: Scene, hat: Hat | None, q, sym=None,
+                          target: str | None = None) -> dict[str, np.ndarray]:
     """Per (body, obstacle) pair, the smooth lower bound of the clearance (min g + margin).
 
     ``q`` is one configuration (nq,) (values are floats) or several (k, nq) (arrays of k).
@@ -416,13 +455,13 @@ def smooth_pair_clearance(model: pin.Model, scene: Scene, hat: Hat | None, q, sy
     another pair or drops: a link's first joint (the previous link's last, same constraint)
     and the constants (the shoulder). Comparable pair by pair with :meth:`CoalScene.distances`.
     """
-    f, names = _cached_function(model, scene, hat, sym, full=True)
+    f, names = _cached_function(model, scene, hat, sym, full=True, target=target)
     qa = np.asarray(q, float)
     values = np.asarray(f.map(len(np.atleast_2d(qa)))(np.atleast_2d(qa).T)).reshape(len(names), -1)
     out: dict = {}
     for pair in dict.fromkeys(pair_of(n) for n in names):
         rows = [i for i, n in enumerate(names) if pair_of(n) == pair]
-        low = values[rows].min(axis=0) + scene.margin_m
+        low = values[rows].min(axis=0) + required_clearance(*pair.split("/"), scene, target)
         out[pair] = float(low[0]) if qa.ndim == 1 else low
     return out
 
@@ -552,5 +591,6 @@ def min_clearance_along(model: pin.Model, scene: Scene, hat: Hat | None, traject
         "time_s": float(times[k]),
         "pair": checker.pairs[p],
         "per_pair_m": {name: float(v) for name, v in zip(checker.pairs, d.min(axis=0))},
+        "per_pair_time_s": {name: float(times[i]) for name, i in zip(checker.pairs, d.argmin(axis=0))},
         "samples": n,
     }

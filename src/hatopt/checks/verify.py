@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from hatopt.checks.geometry import min_clearance_along
+from hatopt.checks.geometry import min_clearance_along, required_clearance
 from hatopt.task import Task
 from hatopt.trajectory import Trajectory
 
@@ -70,6 +70,8 @@ class Verdict:
     # an arm in 3-D: the closest pairs of the robot's own bodies (coal on the meshes), closest first
     body_clearance: list[dict] = field(default_factory=list)
     body_pairs_checked: int = 0
+    # goal.place_on: the resting condition and the final descent, measured (checks.resting)
+    placement: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -194,19 +196,29 @@ def _integral(times: np.ndarray, values: np.ndarray) -> float:
 
 
 def clearance_violations(task: Task, trajectory: Trajectory) -> tuple[float | None, list[str]]:
-    """The smallest coal clearance along ``trajectory`` (None without obstacles) and a violation
-    when it falls below the scene's margin."""
+    """The smallest coal clearance along ``trajectory`` over the pairs that must clear (None without
+    obstacles) and a violation for every pair below its required clearance: the scene's margin,
+    or against the obstacle the hat is put on ``checks.geometry.required_clearance`` (the crown's
+    inside may touch it, up to 1 mm deep; the hat's other parts must clear it)."""
     scene = task.scene
     if scene is None:
         return None, []
     found = min_clearance_along(task.model, scene, task.hat, trajectory, rate_hz=CLEARANCE_RATE_HZ)
     if not np.isfinite(found["min_clearance_m"]):  # a scene without obstacles: nothing to clear
         return None, []
-    clearance = found["min_clearance_m"]
-    if clearance >= scene.margin_m - CLEARANCE_TOL_M:
-        return clearance, []
-    return clearance, [f"clearance: {found['pair']} {clearance * 1000:.1f} mm apart at {found['time_s']:.3f} s, "
-                       f"below the {scene.margin_m * 1000:g} mm margin"]
+    target = task.place_on
+    clearing, messages = [], []
+    for pair, distance in found["per_pair_m"].items():
+        required = required_clearance(*pair.split("/"), scene, target)
+        if required >= 0:
+            clearing.append(distance)
+        if distance < required - CLEARANCE_TOL_M:
+            what = (f"below the {required * 1000:g} mm margin" if required > 0 else "overlapping" if required == 0
+                    else f"deeper than the {-required * 1000:g} mm allowed")
+            messages.append((distance - required, f"clearance: {pair} {distance * 1000:.1f} mm apart at "
+                                                  f"{found['per_pair_time_s'][pair]:.3f} s, {what}"))
+    clearance = min(clearing) if clearing else None
+    return clearance, [m for _, m in sorted(messages, key=lambda item: item[0])]
 
 
 BODY_PAIRS_REPORTED = 10  # the closest pairs of the robot's own bodies listed in a verdict
@@ -276,6 +288,12 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
 
     clearance, too_close = clearance_violations(task, trajectory)
     violations += too_close
+    placement = None
+    if task.placement is not None:
+        from hatopt.checks.resting import check_placement
+
+        placement, misplaced = check_placement(task, trajectory)
+        violations += misplaced
     body_pairs, body_checked = [], 0
     if task.body_gate is not None:
         clearance, body_pairs, body_checked, inside = body_clearance(task, trajectory)
@@ -303,4 +321,5 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
         min_clearance_m=clearance,
         body_clearance=body_pairs,
         body_pairs_checked=body_checked,
+        placement=placement,
     )

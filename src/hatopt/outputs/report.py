@@ -107,6 +107,8 @@ def build_report(problem, source: str, planners: dict, extra: dict | None = None
         "goal": problem.goal.model_dump(mode="json"),
         "planners": planners,
     }
+    if hasattr(problem.goal, "resting"):  # goal.place_on: where the hat rests, computed from the shapes
+        report["resting"] = problem.goal.resting.to_dict()
     report.update(extra or {})
     return report
 

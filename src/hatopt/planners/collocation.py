@@ -47,11 +47,18 @@ from hatopt.trajectory import PolynomialTrajectory, Trajectory
 @dataclass(frozen=True)
 class PathConstraint:
     """Constraints g(q) >= lower at every node (obstacle clearance): a CasADi function of q, its
-    rows' names, and the lower bound (which carries a guard for what happens between the nodes)."""
+    rows' names, and the lower bound (which carries a guard for what happens between the nodes):
+    one number, or one per row.
+
+    ``windows`` (one ``(start, end)`` per row, fractions of the duration) imposes a row only at the
+    nodes whose time lies in its window (at least the first node at or after ``start``): e.g. the
+    hat's final descent along its crown's axis. None: every row at every node.
+    """
 
     function: object
     names: list[str]
-    lower: float
+    lower: float | np.ndarray
+    windows: tuple | None = None
 
 
 @dataclass
@@ -102,6 +109,7 @@ class _Block:
     unit: str
     columns: str  # "node" or "interval"
     column_numbers: np.ndarray | None = None  # global node/interval index of each column, if not 0, 1, ...
+    row_names: list[str] | None = None  # path constraints: each row's name
 
     @property
     def size(self) -> int:
@@ -203,8 +211,23 @@ class Transcription:
         happens between the nodes, which the verifier checks densely)."""
         names = constraint.names
         self.path_constraint_names = names
-        bound = (np.full(len(names), constraint.lower), np.full(len(names), np.inf))
-        self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), *bound, "m", "node"))
+        lower = np.broadcast_to(np.asarray(constraint.lower, float), (len(names),))
+        values = constraint.function.map(self.nodes)(self.Q)
+        if constraint.windows is None:
+            self.blocks.append(_Block("clearance", values, lower.copy(), np.full(len(names), np.inf), "m", "node",
+                                      row_names=list(names)))
+            return
+        times = self.node_times(1.0)
+        groups: dict = {}
+        for row, window in enumerate(constraint.windows):
+            groups.setdefault(tuple(window), []).append(row)
+        for (start, end), rows in groups.items():
+            nodes = np.flatnonzero((times >= start - 1e-9) & (times <= end + 1e-9))
+            if nodes.size == 0:
+                nodes = np.flatnonzero(times >= start - 1e-9)[:1]
+            name = "descent" if all(names[r].startswith("descent/") for r in rows) else "clearance"
+            self.blocks.append(_Block(name, values[rows, nodes.tolist()], lower[rows].copy(),
+                                      np.full(len(rows), np.inf), "m", "node", nodes, [names[r] for r in rows]))
 
     def dynamic_nodes(self) -> list[int]:
         """Global node indices that carry an acceleration and a torque."""
@@ -337,7 +360,7 @@ class Transcription:
                 if block.column_numbers is not None:
                     bad = block.column_numbers[bad]
                 if bad.size:
-                    label = self._component_name(block, r) if block.name in ("final pose", "clearance") \
+                    label = self._component_name(block, r) if block.name == "final pose" or block.row_names \
                         else f"joint {r + 1}"
                     span = f"{bad[0] + 1}" if bad.size == 1 else f"{bad[0] + 1}–{bad[-1] + 1}"
                     where = f", {block.columns}s {span}," if cols > 1 else ""
@@ -348,7 +371,7 @@ class Transcription:
     def _component_name(self, block, row):
         if block.name == "final pose":
             return (("x", "y", "orientation") if block.size <= 3 else ("x", "y", "z", "rx", "ry", "rz"))[row]
-        return self.path_constraint_names[row]
+        return block.row_names[row]
 
     def trajectory(self, x: np.ndarray) -> PolynomialTrajectory:
         """The plan at a point of the NLP, as the polynomials the scheme implies."""

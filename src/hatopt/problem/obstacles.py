@@ -52,7 +52,7 @@ class Scene(Strict):
     obstacles: dict[str, Shape] = Field(default_factory=dict)  # e.g. {"head": circle, "torso": box}
     margin_m: NonNegative = 0.02  # required clearance between any moving body and any obstacle
     link_radius_m: Positive = 0.025  # links are capsules of this radius
-    brim_thickness_m: Positive = 0.01
+    brim_thickness_m: Positive | None = None  # older files: the brim's thickness (now hat.brim.thickness_m; 1 cm)
 
     @field_validator("obstacles")
     @classmethod

@@ -21,10 +21,11 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Discriminator, Field, Tag, create_model, field_validator, model_validator
+from pydantic import Discriminator, Field, PrivateAttr, Tag, create_model, field_validator, model_validator
 
 from hatopt.model.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
 from hatopt.planners.backends import BACKENDS
+from hatopt.problem.hat import Hat, hat_issues
 from hatopt.problem.messages import Issue, Issues, closest
 from hatopt.problem.obstacles import Scene
 from hatopt.problem.types import (
@@ -227,17 +228,6 @@ Robot = Annotated[Union[Annotated[PlanarArm, Tag("<planar>")], Annotated[LoadedA
 # ----------------------------------------------------------------------------- hat, start, goal
 
 
-class Hat(Strict):
-    """The payload held at the brim's edge; the brim lies along the gripper's x axis."""
-
-    mass_kg: NonNegative = 0.1
-    com_m: tuple[Finite, Finite, Finite] = (0.15, -0.03, 0.0)  # in the gripper frame
-    inertia_kg_m2: tuple[NonNegative, NonNegative, NonNegative] = (2e-4, 8e-4, 8e-4)  # diagonal, about the COM
-    brim_width_m: Positive = 0.3
-    crown_width_m: Positive = 0.16
-    crown_height_m: Positive = 0.1
-
-
 class Start(Strict):
     q_deg: list[Finite]
 
@@ -277,6 +267,44 @@ class SpatialGoal(Strict):
         return pin.rpy.rpyToMatrix(*np.radians(self.rpy_deg))
 
 
+class PlaceOnGoal(Strict):
+    """The hat put on an obstacle of the scene (the head): the resting pose follows from the geometry
+    (``hatopt.placement``), and the motion ends with a descent along the crown's axis.
+
+    ``descent_m``: the final stretch over which the crown's axis stays within ``lateral_tol_m`` of
+    its resting line (checked by ``verify``); the optimiser imposes it over the last
+    ``descent_time_fraction`` of the motion, starting at least ``descent_m`` above the rest.
+    """
+
+    kind: ClassVar[str] = "planar"
+    frame: ClassVar[str] = GRIPPER_FRAME
+
+    place_on: str  # an obstacle's name in scene.obstacles
+    descent_m: Positive = 0.05
+    lateral_tol_m: Positive = 0.002
+    descent_time_fraction: Annotated[float, StrictValue(), Field(gt=0, lt=1)] = 0.25
+    ik_branch: Literal["closest", "elbow-up", "elbow-down"] = "closest"
+    _rest: Any = PrivateAttr(default=None)
+
+    @property
+    def resting(self):
+        """The :class:`~hatopt.placement.Resting` pose, set when the problem is validated."""
+        if self._rest is None:
+            raise RuntimeError("the resting pose is computed by Problem validation")
+        return self._rest
+
+    @property
+    def position_m(self) -> tuple[float, float]:
+        return self.resting.gripper_position_m
+
+    @property
+    def orientation_deg(self) -> float:
+        return self.resting.gripper_orientation_deg
+
+    def rotation(self) -> np.ndarray:
+        return pin.utils.rotate("z", math.radians(self.orientation_deg))
+
+
 class _PlanarGoalInput(dict):
     """A goal section read for a planar arm (the goal's type follows the robot's)."""
 
@@ -286,10 +314,13 @@ class _SpatialGoalInput(dict):
 
 
 def _goal_kind(value: Any) -> str:
-    return "<spatial>" if isinstance(value, _SpatialGoalInput) else "<planar>"
+    if isinstance(value, PlaceOnGoal) or (isinstance(value, dict) and "place_on" in value):
+        return "<place_on>"
+    return "<spatial>" if isinstance(value, (_SpatialGoalInput, SpatialGoal)) else "<planar>"
 
 
-Goal = Annotated[Union[Annotated[PlanarGoal, Tag("<planar>")], Annotated[SpatialGoal, Tag("<spatial>")]],
+Goal = Annotated[Union[Annotated[PlanarGoal, Tag("<planar>")], Annotated[SpatialGoal, Tag("<spatial>")],
+                       Annotated[PlaceOnGoal, Tag("<place_on>")]],
                  Discriminator(_goal_kind)]
 
 
@@ -437,13 +468,24 @@ class Problem(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
-        self.robot.check(self, self._goal_and_duration_issues())
+        shared = self._goal_and_duration_issues() + self._hat_and_placement_issues()
+        self.robot.check(self, shared)
         return self
+
+    def _hat_and_placement_issues(self) -> list[Issue]:
+        """The hat's own cross-field checks, and for ``goal.place_on`` its resting pose (set on the goal)."""
+        from hatopt.placement import placement_issues
+
+        scene_thickness = self.scene.brim_thickness_m if self.scene is not None else None
+        issues = hat_issues(self.hat, scene_thickness)
+        if not issues and isinstance(self.goal, PlaceOnGoal):
+            issues = placement_issues(self)
+        return issues
 
     def _goal_and_duration_issues(self) -> list[Issue]:
         """The checks every robot type shares: a hat to name as the goal frame, ordered duration bounds."""
         issues = []
-        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass_kg <= 0):
+        if self.goal.frame == PAYLOAD_FRAME and (self.hat is None or self.hat.mass() <= 0):
             issues.append(Issue(("goal", "frame"), f"frame '{PAYLOAD_FRAME}' needs a hat with mass_kg > 0; "
                                                    f"use '{GRIPPER_FRAME}'", see=(("hat",),)))
         low, high = self.duration_bounds_s
@@ -466,8 +508,16 @@ class Problem(Strict):
     def payload(self) -> Payload | None:
         """The hat as a rigid body held by the gripper, or None without one (or a massless one)."""
         hat = self.hat
-        return Payload(hat.mass_kg, hat.com_m, np.diag(hat.inertia_kg_m2)) if hat is not None and hat.mass_kg > 0 \
-            else None
+        if hat is None:
+            return None
+        mass, com, inertia = hat.mass_properties(self.scene.brim_thickness_m if self.scene is not None else None)
+        return Payload(mass, com, inertia) if mass > 0 else None
+
+    def hat_section(self):
+        """The hat's resolved shape (:class:`~hatopt.problem.hat.HatSection`), or None without a hat."""
+        if self.hat is None:
+            return None
+        return self.hat.section(self.scene.brim_thickness_m if self.scene is not None else None)
 
     def build_model(self) -> pin.Model:
         """The problem's arm, hat and limits as one ``pinocchio.Model`` (built by the robot section)."""

@@ -93,13 +93,13 @@ def hat_from_problem(problem, frame: str | None = None, placement: pin.SE3 | Non
         return None
     if frame is None:
         frame = getattr(problem.robot, "tip_frame", None) or "gripper"
+    section = problem.hat_section()
     if brim_thickness is None:
-        scene = getattr(problem, "scene", None)
-        brim_thickness = scene.brim_thickness_m if scene is not None else 0.01
-    radius = hat.brim_width_m / 2
+        brim_thickness = section.brim_thickness
+    radius = section.brim_radius
     return HatShape(frame=frame, placement=placement if placement is not None else brim_edge_placement(radius),
                     brim_radius=radius, brim_thickness=float(brim_thickness),
-                    crown_radius=hat.crown_width_m / 2, crown_height=hat.crown_height_m)
+                    crown_radius=section.outer_half_width, crown_height=section.crown_height)
 
 
 # ----------------------------------------------------------------------------- tessellation

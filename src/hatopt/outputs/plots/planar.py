@@ -3,9 +3,9 @@ obstacles (or the schematic head), the goal marker, stroboscopic snapshots and t
 
 The drawing helpers live here because the snapshots, the animation and the workspace
 figure all draw the same arm, hat, scene and goal, and must draw them identically.
-The hat is drawn as in the problem file: the brim a segment of ``brim_width_m`` from the
-gripper along the gripper's +x axis, the crown a ``crown_width_m`` x ``crown_height_m``
-rectangle centred on the brim on the gripper's -y side.
+The hat is drawn as in the problem file (``problem.hat.HatSection``): the brim from the gripper
+along the gripper's +x axis, the crown centred on it on the gripper's -y side, hollow (walls
+and top) or, for the older flat keys, a solid rectangle.
 """
 
 from __future__ import annotations
@@ -45,11 +45,22 @@ def forward_points(model, data, q):
 
 
 def hat_outline(hat, origin, rotation):
-    """(brim segment 2x2, crown polygon 4x2) in world xy for a gripper at ``origin``/``rotation``."""
-    bw, cw, ch = hat.brim_width_m, hat.crown_width_m, hat.crown_height_m
-    brim = np.array([[0.0, 0.0], [bw, 0.0]])
-    c = bw / 2
-    crown = np.array([[c - cw / 2, 0.0], [c + cw / 2, 0.0], [c + cw / 2, -ch], [c - cw / 2, -ch]])
+    """(brim polyline k x 2, crown polygon m x 2) in world xy for a gripper at ``origin``/``rotation``.
+
+    A solid crown (the older flat keys) is its outline rectangle over a brim segment; a hollow one
+    is the section of its walls and top (an upside-down U, open at the brim) over the brim either
+    side of the opening (the polyline has a NaN row at the gap).
+    """
+    s = hat.section()
+    c, o, h, R2 = s.axis_x, s.outer_half_width, s.crown_height, 2 * s.brim_radius
+    if s.hollow:
+        r, w, b = s.crown_radius, s.wall, s.brim_thickness / 2
+        brim = np.array([[0.0, 0.0], [c - o, 0.0], [np.nan, np.nan], [c + o, 0.0], [R2, 0.0]])
+        crown = np.array([[c - o, b], [c - o, -h], [c + o, -h], [c + o, b], [c + r, b], [c + r, -h + w],
+                          [c - r, -h + w], [c - r, b]])
+    else:
+        brim = np.array([[0.0, 0.0], [R2, 0.0]])
+        crown = np.array([[c - o, 0.0], [c + o, 0.0], [c + o, -h], [c - o, -h]])
     to_world = lambda local: origin + local @ rotation.T  # noqa: E731
     return to_world(brim), to_world(crown)
 
@@ -67,8 +78,9 @@ def head_circle(problem):
     if hat is None:
         return None
     origin, rot = _goal_frame(problem)
-    radius = 0.5 * hat.crown_width_m
-    local = np.array([0.5 * hat.brim_width_m, radius + 0.025])  # gripper +y: below the brim at the goal
+    section = hat.section()
+    radius = section.outer_half_width
+    local = np.array([section.axis_x, radius + 0.025])  # gripper +y: below the brim at the goal
     return origin + rot @ local, radius
 
 
@@ -144,6 +156,8 @@ def _draw_reference(ax, problem, gravity=None):
 
 def goal_label(problem) -> str:
     x, y = problem.goal.position_m
+    if hasattr(problem.goal, "place_on"):
+        return f"goal: the hat on the {problem.goal.place_on} (gripper at ({x:.3f}, {y:.3f}) m)"
     angle = f", {problem.goal.orientation_deg:g}°" if problem.robot.n_joints >= 3 else ""  # 2R: position only
     return f"goal: gripper at ({x:.2f}, {y:.2f}) m{angle}"
 
@@ -164,8 +178,10 @@ def _scene_handles(problem, small: bool = False) -> list:
         Line2D([], [], marker="s", ms=ms * 0.5, color="black", ls="none", label="shoulder (origin)"),
     ]
     if problem.scene is not None:
+        touch = (f"; the crown's inside may touch the {problem.goal.place_on}" if hasattr(problem.goal, "place_on")
+                 else "")
         handles.append(Patch(facecolor=OBSTACLE_FACE, edgecolor=OBSTACLE_EDGE,
-                             label=f"obstacles (clearance ≥ {problem.scene.margin_m * 1000:g} mm)"))
+                             label=f"obstacles (clearance ≥ {problem.scene.margin_m * 1000:g} mm{touch})"))
     elif problem.hat is not None:
         handles.append(Patch(facecolor=OBSTACLE_FACE, edgecolor=OBSTACLE_EDGE, ls="--",
                              label="head and body (schematic, not an obstacle)"))
@@ -175,7 +191,7 @@ def _scene_handles(problem, small: bool = False) -> list:
 
 
 def _bounds(points: np.ndarray, margin: float = 0.06):
-    lo, hi = points.min(0) - margin, points.max(0) + margin
+    lo, hi = np.nanmin(points, 0) - margin, np.nanmax(points, 0) + margin
     return lo, hi
 
 
@@ -303,7 +319,8 @@ def animate(problem, model, path: Path, trajectories: dict, fps: int = GIF_FPS, 
         ax.plot(path_xy[:, 0], path_xy[:, 1], ":", color=colors[name], lw=1.0, zorder=2)
         (arm,) = ax.plot([], [], "-o", color=colors[name], lw=3, ms=4, mfc="white", zorder=4, animated=True)
         (brim,) = ax.plot([], [], "-", color=HAT_COLOR, lw=3, zorder=3.9, animated=True)
-        crown = Polygon(np.zeros((4, 2)), closed=True, facecolor=HAT_COLOR, alpha=0.55, zorder=3.8, animated=True)
+        crown = Polygon(np.zeros((4, 2)), closed=True, facecolor=HAT_COLOR, edgecolor=HAT_COLOR, alpha=0.55,
+                        zorder=3.8, animated=True)
         ax.add_patch(crown)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])

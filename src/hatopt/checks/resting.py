@@ -1,0 +1,103 @@
+"""Is the hat on the head? The resting condition and the final descent, measured from a plan.
+
+For ``goal: {place_on: head}`` (planar), independently of how the goal pose was computed
+(``hatopt.placement``) and of the optimiser's constraints (``planners.descent``):
+
+* **resting** at the plan's final configuration (``pin.framesForwardKinematics``): the crown's
+  axis through the head's top (the circle's or the upright box's centre line) within
+  :data:`AXIS_TOL_M`, the brim level within :data:`LEVEL_TOL_DEG`, and the crown's inside
+  touching the head: coal's smallest distance between the crown's inner parts and the head in
+  [-``CONTACT_PENETRATION_M``, :data:`TOUCH_TOL_M`] (touching, not hovering, not pressed in);
+* **descent**: the crown's axis point (at the opening) sampled at :data:`RATE_HZ` over the final
+  ``descent_m`` of its approach (from the last time it was that far above its final height):
+  its largest distance from the axis must stay within ``lateral_tol_m``, and the hat must have
+  been that high at all (a hat slid in sideways never was).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from hatopt.checks.geometry import CONTACT_PENETRATION_M, CoalScene
+from hatopt.model.robots import GRIPPER_FRAME
+from hatopt.problem.hat import CONTACT_PARTS
+
+AXIS_TOL_M = 5e-3
+LEVEL_TOL_DEG = 1.0
+TOUCH_TOL_M = 5e-4
+RATE_HZ = 1000.0
+TOL = 1e-6  # numerical slack on every threshold
+
+
+def axis_points(model, section, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World xy of the crown's axis point at the opening, and the brim's tilt (rad, 0 = level with
+    the grip on the +x side), at each configuration of ``qs``."""
+    data = model.createData()
+    fid = model.getFrameId(GRIPPER_FRAME)
+    local = np.array([section.axis_x, section.brim_thickness / 2, 0.0])
+    points, tilts = [], []
+    for q in np.atleast_2d(qs):
+        pin.framesForwardKinematics(model, data, q)
+        M = data.oMf[fid]
+        points.append((M.rotation @ local + M.translation)[:2])
+        x_axis = M.rotation[:2, 0]
+        tilts.append(math.atan2(-x_axis[1], -x_axis[0]))  # the gripper's x points along -x at rest
+    return np.array(points), np.array(tilts)
+
+
+def head_axis_x(shape) -> float:
+    """The vertical line through the head's top: the centre's x (circle, upright box)."""
+    return float(shape.center_m[0])
+
+
+def check_placement(task, trajectory) -> tuple[dict, list[str]]:
+    """``(figures, violations)`` of the resting condition and the descent (see the module docstring)."""
+    problem, model = task.problem, task.model
+    goal, section = problem.goal, problem.hat_section()
+    shape = problem.scene.obstacles[goal.place_on]
+    violations = []
+
+    q_end = trajectory.sample([trajectory.duration])["q"][0]
+    (point,), (tilt,) = axis_points(model, section, q_end[None])
+    axis_x = head_axis_x(shape)
+    offset = float(point[0] - axis_x)
+    scene = CoalScene(model, problem.scene, problem.hat)
+    distances = dict(zip(scene.pairs, scene.distances(q_end)))
+    contact = min(distances[f"{part}/{goal.place_on}"] for part in CONTACT_PARTS)
+    figures = {"axis_offset_m": offset, "brim_tilt_deg": math.degrees(tilt), "crown_inside_distance_m": contact,
+               "opening_y_m": float(point[1])}
+    if abs(offset) > AXIS_TOL_M + TOL:
+        violations.append(f"resting: the crown's axis is {offset * 1000:.1f} mm from the {goal.place_on}'s top")
+    if abs(math.degrees(tilt)) > LEVEL_TOL_DEG + TOL:
+        violations.append(f"resting: the brim is tilted {math.degrees(tilt):.2f}° (at most {LEVEL_TOL_DEG:g}°)")
+    if contact > TOUCH_TOL_M + TOL:
+        violations.append(f"resting: the crown's inside is {contact * 1000:.2f} mm above the {goal.place_on}, "
+                          f"not on it")
+    elif contact < -CONTACT_PENETRATION_M - TOL:
+        violations.append(f"resting: the crown's inside presses {-contact * 1000:.2f} mm into the {goal.place_on} "
+                          f"(at most {CONTACT_PENETRATION_M * 1000:g} mm)")
+
+    t0 = float(trajectory.knots[0])
+    times = t0 + np.linspace(0.0, trajectory.duration, max(2, math.ceil(trajectory.duration * RATE_HZ) + 1))
+    points, tilts = axis_points(model, section, trajectory.sample(times)["q"])
+    height = points[:, 1] - points[-1, 1]
+    above = np.flatnonzero(height >= goal.descent_m)
+    if above.size == 0:
+        figures["descent"] = None
+        violations.append(f"descent: the hat is never {goal.descent_m * 100:g} cm above its resting height, so it "
+                          f"does not come down onto the {goal.place_on} along the crown's axis")
+        return figures, violations
+    start = int(above[-1])
+    lateral = points[start:, 0] - axis_x
+    worst = int(np.argmax(np.abs(lateral)))
+    figures["descent"] = {"from_time_s": float(times[start]), "max_lateral_m": float(abs(lateral[worst])),
+                          "at_time_s": float(times[start + worst]),
+                          "max_tilt_deg": float(np.degrees(np.max(np.abs(tilts[start:]))))}
+    if abs(lateral[worst]) > goal.lateral_tol_m + TOL:
+        violations.append(f"descent: the crown's axis strays {abs(lateral[worst]) * 1000:.1f} mm from the "
+                          f"{goal.place_on}'s axis at {times[start + worst]:.3f} s, over the last "
+                          f"{goal.descent_m * 100:g} cm (at most {goal.lateral_tol_m * 1000:g} mm)")
+    return figures, violations

@@ -1,0 +1,83 @@
+"""The hat's final descent onto the head, as path constraints for the optimiser.
+
+With ``goal: {place_on: ...}`` the crown must slide over the head, not sweep through it: over the
+last ``descent_time_fraction`` of the motion the crown's axis point (at the opening,
+``placement.axis_point``) stays within ``lateral_tol_m`` of the resting axis and the brim within
+:data:`LEVEL_TOL_DEG` of level, and that stretch starts at least ``descent_m`` above the resting
+height. ``checks.verify`` measures the same thing independently, from Pinocchio's kinematics
+of the plan (the last ``descent_m`` of the approach, sampled densely).
+
+Rows are ``c(q) >= lower`` so that they join the clearance rows in one
+:class:`~hatopt.planners.collocation.PathConstraint`; each carries a guard for what happens
+between the nodes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi
+import numpy as np
+
+from hatopt.checks.geometry import pair_of
+from hatopt.model.robots import GRIPPER_FRAME
+from hatopt.model.symbolic import SymbolicModel
+from hatopt.planners.collocation import PathConstraint
+from hatopt.problem.hat import CONTACT_PARTS, HULL_PARTS
+
+LEVEL_TOL_DEG = 1.0  # the brim's tilt during the descent
+LATERAL_GUARD_M = 5e-4  # kept at the nodes beyond the tolerance, for the motion between them
+HEIGHT_GUARD_M = 1e-3
+# Against the head the hat is put on, the hat rests millimetres from it (brim, the crown's outside:
+# >= 0 required) or touches it (the crown's inside: >= -1 mm): smaller clearance guards there.
+TARGET_GUARD_M = 1e-3
+CONTACT_GUARD_M = 5e-4
+WINDOW_GAP = 1e-6  # the hull's rows stop just before the descent's first node
+
+
+def descent_rows(task, sym):
+    """``(function q -> rows, names, lower, windows)`` of the descent constraints of ``task``
+    (``task.placement`` set), for :func:`hatopt.pipeline.path_constraint`."""
+    goal, rest = task.problem.goal, task.placement
+    section = task.problem.hat_section()
+    q = casadi.SX.sym("q", task.model.nq)
+    p, R = sym.frame_placement(GRIPPER_FRAME)(q)
+    lx, ly = section.axis_x, section.brim_thickness / 2
+    x = p[0] + R[0, 0] * lx + R[0, 1] * ly
+    y = p[1] + R[1, 0] * lx + R[1, 1] * ly
+    # the gripper's x axis is (-1, 0) when level at rest (180 deg): sin of the tilt is its y component
+    tilt = R[1, 0]
+    lateral = x - rest.axis_x_m
+    tol = goal.lateral_tol_m - LATERAL_GUARD_M
+    level = math.sin(math.radians(LEVEL_TOL_DEG))
+    rows = casadi.vertcat(tol - lateral, tol + lateral, level - tilt, level + tilt,
+                          y - rest.opening_y_m - goal.descent_m - HEIGHT_GUARD_M)
+    names = ["descent/lateral+", "descent/lateral-", "descent/level+", "descent/level-", "descent/start height"]
+    start = 1.0 - goal.descent_time_fraction
+    windows = ((start, 1.0),) * 4 + ((start, start),)
+    return casadi.Function("descent", [q], [rows], ["q"], ["c"]), names, [0.0] * 5, windows
+
+
+def with_descent(task, clearance, names: list[str], guard: float) -> PathConstraint:
+    """The clearance rows (``clearance``: q -> g, with their ``names``; ``guard`` beyond each pair's
+    required clearance, smaller against the head the hat goes on) and the descent rows, as one
+    :class:`PathConstraint` (the descent rows in their time windows)."""
+    target = task.place_on
+    start = 1.0 - task.problem.goal.descent_time_fraction
+    lower, clearance_windows = [], []
+    for name in names:
+        body, obstacle = pair_of(name).split("/")
+        if obstacle != target or body.startswith("link"):
+            lower.append(guard)
+            clearance_windows.append((0.0, 1.0))
+        elif body in HULL_PARTS:  # the whole hat (its hull) keeps the margin from the head until the descent
+            lower.append(guard)
+            clearance_windows.append((0.0, start - WINDOW_GAP))
+        else:  # during the descent each part against the head: its own required clearance
+            lower.append(CONTACT_GUARD_M if body in CONTACT_PARTS else TARGET_GUARD_M)
+            clearance_windows.append((start, 1.0))
+    descent, descent_names, descent_lower, windows = descent_rows(task, SymbolicModel(task.model))
+    q = casadi.SX.sym("q", task.model.nq)
+    both = casadi.Function("path", [q], [casadi.vertcat(clearance(q), descent(q))], ["q"], ["g"])
+    return PathConstraint(both, names + descent_names, np.array(lower + descent_lower),
+                          tuple(clearance_windows) + windows)
