@@ -1,13 +1,16 @@
-# The tutorial's challenge (METR4202 tutorial 4): a small humanoid puts a hat on its head
-# with a planar 3R arm. Units SI; keys that take degrees end in _deg.
+# The tutorial's challenge (METR4202 tutorial 4): a small humanoid puts a hat on its head with a
+# planar 3R arm, the humanoid's head and torso in the arm's plane. The tutorial's own statement
+# (a bare arm, no body, the brim's edge 0.5 m above the shoulder) is problems/tutorial_bare_arm.yaml.
+# Units SI; keys that take degrees end in _deg.
 #
 # Frame: the shoulder (joint 1) is the origin, x to the robot's side (away from the head),
 # y up; the arm moves in the xy-plane and gravity acts along -y, as the tutorial assumes.
 # Every number the tutorial does not give is an assumption, marked "assumed".
 name: hat_3r
 description: >
-  Tutorial challenge: place the hat with the brim's gripped edge 0.5 m above the shoulder,
-  brim horizontal, in 2 s, under torque, velocity and joint limits.
+  Tutorial challenge on the humanoid: put the hat on its head (the crown over the head, brim
+  level, the resting height computed from the shapes) in 2 s, clear of the torso, under torque,
+  velocity and joint limits.
 
 robot:
   link_lengths_m: [0.4, 0.3, 0.1]        # L1, L2, L3 from the tutorial

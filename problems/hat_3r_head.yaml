@@ -1,14 +1,14 @@
-# The tutorial's challenge with the robot's head and torso as obstacles: the hat and the arm
-# must keep a 2 cm clearance from both over the whole motion. Everything else is as in
-# hat_3r.yaml. Units SI; keys that take degrees end in _deg.
+# The tutorial's challenge on the humanoid (as hat_3r.yaml: its head and torso in the arm's plane,
+# the hat put on the head), starting with the hat held at the chest, where a straight lift drives
+# it through the face. Units SI; keys that take degrees end in _deg.
 #
 # Frame: the shoulder (joint 1) is the origin, x to the robot's side (away from the head),
 # y up; the arm moves in the xy-plane and gravity acts along -y, as the tutorial assumes.
 # Every number the tutorial does not give is an assumption, marked "assumed".
 name: hat_3r_head
 description: >
-  The tutorial challenge with the head and torso in the way: the quintic baseline sweeps the
-  hat through the head; the optimum keeps a 2 cm clearance everywhere.
+  The hat starts at the chest: the quintic baseline sweeps it through the head; the optimum
+  lifts it over the head and lowers it on along the crown's axis.
 
 robot:
   link_lengths_m: [0.4, 0.3, 0.1]        # L1, L2, L3 from the tutorial
@@ -69,4 +69,4 @@ objective:
 solver:
   max_iter: 500
   ipopt:
-    mu_init: 1.0e-3                      # start the barrier small: 159 instead of 235 iterations here
+    mu_init: 1.0e-3                      # start the barrier small (on the older, hat-above-the-head problem: 159 instead of 235 iterations)

@@ -60,7 +60,7 @@ scene:
 
 transcription:
   method: hermite-simpson
-  intervals: 100                         # bang-bang-like optimum: a finer mesh keeps the defect small
+  intervals: 150                         # bang-bang-like optimum: a finer mesh keeps the defect small (100: 1.5e-4)
 
 objective:
   effort: 1.0                            # minimise the integral of the sum of squared torques

@@ -1,5 +1,5 @@
 # The tutorial's challenge with weaker servos (6 / 4 / 1.5 N·m instead of 12 / 6 / 2 N·m).
-# The quintic baseline ignores torque limits and needs 8.3 N·m at the shoulder: it breaks
+# The quintic baseline ignores torque limits and needs 8.2 N·m at the shoulder: it breaks
 # the limit; the optimiser finds a motion within it. Everything else is as in hat_3r.yaml.
 # Units SI; keys that take degrees end in _deg.
 #
