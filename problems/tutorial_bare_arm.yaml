@@ -1,8 +1,5 @@
-# The tutorial's challenge (METR4202 tutorial 4) exactly as the tutorial states it: a bare planar
-# 3R arm, no body around it, the brim's gripped edge 0.5 m above the shoulder. The humanoid's
-# head and torso are left out here (its optimum swings the elbow through where the torso is);
-# problems/hat_3r.yaml is the same challenge with the body, the hat put on the head.
-# Units SI; keys that take degrees end in _deg.
+# The tutorial's challenge (METR4202 tutorial 4) as stated: a bare 3R arm, no body (its optimum swings the elbow
+# through where the torso is; problems/hat_3r.yaml has the body). Units SI; keys that take degrees end in _deg.
 #
 # Frame: the shoulder (joint 1) is the origin, x to the robot's side (away from the head),
 # y up; the arm moves in the xy-plane and gravity acts along -y, as the tutorial assumes.

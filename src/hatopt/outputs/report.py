@@ -191,6 +191,21 @@ def markdown(report: dict, figures=()) -> str:
             lines.append("")
             lines.extend(f"- {v}" for v in p["violations"])
             lines.append("")
+    if "resting" in report:
+        rest = report["resting"]
+        lines += [f"**Resting pose** (computed from the shapes): the crown's axis at x = {rest['axis_x_m']:.4f} m, "
+                  f"the opening at y = {rest['opening_y_m']:.4f} m ({rest['contact']}; the {rest['obstacle']} "
+                  f"reaches {1000 * rest['head_inside_crown_m']:.1f} mm into the crown), the gripper at "
+                  f"({rest['gripper_position_m'][0]:.4f}, {rest['gripper_position_m'][1]:.4f}) m, "
+                  f"{rest['gripper_orientation_deg']:g}°.", ""]
+        for name, p in report["planners"].items():
+            descent = (p.get("placement") or {}).get("descent")
+            if descent:
+                lines += [f"- {name}: over its last {100 * report['goal']['descent_m']:g} cm down (from "
+                          f"{descent['from_time_s']:.3f} s) the crown's axis is at most "
+                          f"{1000 * descent['max_lateral_m']:.2f} mm from the {rest['obstacle']}'s, the brim at most "
+                          f"{descent['max_tilt_deg']:.2f}° from level"]
+        lines.append("")
     if "minimum_time" in report:
         lines += [f"**Minimum time:** {report['minimum_time']['verdict']}.", ""]
     if "refinement" in report:
