@@ -9,7 +9,7 @@ import pytest
 
 from conftest import ROOT, run_cli, solved
 from hatopt.checks.diagnose import precheck
-from hatopt.checks.geometry import min_clearance_along
+from hatopt.checks.geometry import min_clearance_along, required_clearance
 from hatopt.pipeline import plan, solve_problem
 from hatopt.problem import Discretisation as Transcription, Refine, load_problem
 from hatopt.task import resolve
@@ -51,13 +51,14 @@ def test_every_transcription_converges_to_the_same_optimal_effort():
         assert abs(efforts[(method, degree, 80)] - reference) < abs(efforts[(method, degree, 20)] - reference)
 
 
-def _min_time(torque=(12.0, 6.0, 2.0), hat_mass=0.2):
+def _min_time(torque=(12.0, 6.0, 2.0), hat_mass=None):
     problem = load_problem(ROOT / "problems" / "hat_3r_min_time.yaml")
     limits = problem.robot.joint_limits.model_copy(update={"torque_Nm": list(torque)})
+    hat = problem.hat  # its mass follows from its shape and areal density: scale the density
+    if hat_mass is not None:
+        hat = hat.model_copy(update={"areal_density_kg_m2": hat.areal_density_kg_m2 * hat_mass / hat.mass()})
     problem = problem.model_copy(update={
-        "robot": problem.robot.model_copy(update={"joint_limits": limits}),
-        "hat": problem.hat.model_copy(update={"mass_kg": hat_mass}),
-    })
+        "robot": problem.robot.model_copy(update={"joint_limits": limits}), "hat": hat})
     run = _solve(problem)
     assert run.result.success, run.result.status
     return problem, run
@@ -101,17 +102,22 @@ def test_refinement_reaches_the_requested_tolerance():
     assert run.verdict.feasible, run.verdict.violations
 
 
-def test_head_problem_baseline_hits_the_head_and_the_optimum_keeps_the_margin():
+def test_head_problem_baseline_hits_the_head_and_the_optimum_keeps_every_required_clearance():
     run = solved(ROOT / "problems" / "hat_3r_head.yaml")
     problem, model = run.problem, run.model
-    margin = problem.scene.margin_m
     assert run.baseline_verdict.min_clearance_m < 0
-    assert any(v.startswith("clearance: brim/head") for v in run.baseline_verdict.violations)
+    assert any(v.startswith("clearance: brim_far/head") for v in run.baseline_verdict.violations)
     assert run.verdict.feasible, run.verdict.violations
-    # coal, at 2 kHz (twice the verifier's rate), over the whole motion
+    # coal, at 2 kHz (twice the verifier's rate), over the whole motion: every pair keeps what it must
+    # (the margin; against the head the hat rests on: >= 0, the crown's inside >= -1 mm)
     found = min_clearance_along(model, problem.scene, problem.hat, run.result.trajectory, rate_hz=2000.0)
-    assert found["min_clearance_m"] >= margin - 1e-6, found
-    assert np.isclose(found["min_clearance_m"], run.verdict.min_clearance_m, atol=1e-3)
+    required = {pair: required_clearance(*pair.split("/"), problem.scene, "head") for pair in found["per_pair_m"]}
+    for pair, distance in found["per_pair_m"].items():
+        assert distance >= required[pair] - 1e-6, (pair, distance)
+    clearing = min(d for pair, d in found["per_pair_m"].items() if required[pair] >= 0)
+    assert np.isclose(clearing, run.verdict.min_clearance_m, atol=1e-3)
+    assert min(found["per_pair_m"][f"link{i}/{o}"] for i in (1, 2, 3) for o in ("head", "torso")) >= \
+        problem.scene.margin_m - 1e-6
 
 
 def test_pareto_sweep_from_the_minimum_time(tmp_path):
