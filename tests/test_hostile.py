@@ -29,7 +29,7 @@ from conftest import ROOT
 from hatopt import cli
 from hatopt.planners import compiled
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 HEAD = ROOT / "problems" / "hat_3r_head.yaml"
 TORSO = "torso: {type: box, center_m: [-0.2, -0.25], size_m: [0.24, 0.5]}"
 
@@ -75,7 +75,7 @@ def test_out_where_a_file_is_is_refused_and_nothing_changes(capsys, tmp_path, ca
     (tmp_path / "afile").write_text("x")
     out = tmp_path / "afile" / "sub" if case == "below_a_file" else tmp_path
     if case == "name_is_a_file":
-        (tmp_path / "hat_3r").write_text("a file where the result folder goes")
+        (tmp_path / "tutorial_bare_arm").write_text("a file where the result folder goes")
     before = tree(tmp_path)
     code, lines, _ = hatopt(capsys, "solve", HAT, "--out", out, "--no-plots")
     fragment = "afile is a file, not a folder" if case == "below_a_file" else "hat_3r is a file, not a result folder"
@@ -110,7 +110,7 @@ def test_a_permission_error_while_writing_is_one_line(capsys, tmp_path, monkeypa
 
     monkeypatch.setattr(report, "write_text", denied)
     code, lines, _ = hatopt(capsys, "solve", HAT, "--out", tmp_path, "--no-plots")
-    refused(code, lines, f"cannot write {tmp_path}/hat_3r/: Permission denied; {tmp_path}/hat_3r/ holds its earlier")
+    refused(code, lines, f"cannot write {tmp_path}/tutorial_bare_arm/: Permission denied; {tmp_path}/tutorial_bare_arm/ holds its earlier")
     assert list(tmp_path.iterdir()) == []
 
 

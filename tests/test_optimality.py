@@ -31,7 +31,7 @@ def test_the_optimum_agrees_with_radau_on_twice_the_mesh(path):
 
 
 def test_the_reported_active_limits_are_where_the_plan_is_at_its_limits():
-    run = solved(ROOT / "problems" / "hat_3r.yaml")
+    run = solved(ROOT / "problems" / "tutorial_bare_arm.yaml")
     model, trajectory = run.model, run.result.trajectory
     rows = active_limits(run.task, trajectory)
     assert rows, "hat_3r's optimum rides its velocity limits"

@@ -21,8 +21,7 @@ from hatopt.planners.collocation import transcribe_and_solve
 from hatopt.problem import Discretisation, Objective, load_problem
 from hatopt.task import resolve
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
-WEAK = ROOT / "problems" / "hat_3r_weak_shoulder.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 EFFORT_ONLY = Objective(effort=1.0, power=0.0, jerk=0.0)
 
 
@@ -56,9 +55,10 @@ def test_the_default_objective_is_the_effort_and_its_plan_passes_the_gate(varian
 
 
 def _weak_free(upper: float, **objective):
-    """The weak-shoulder arm with a free duration: no uniform time-scaling of the quintic keeps
-    the 6 N·m shoulder (its path needs more even at rest), so the baseline falls back to ``upper``."""
-    problem = load_problem(WEAK)
+    """The bare arm with weak motors (6 / 4 / 1.5 N·m) and a free duration: no uniform time-scaling
+    of the quintic keeps the 6 N·m shoulder (its path needs more even at rest), so the baseline
+    falls back to ``upper``."""
+    problem = _limits(load_problem(HAT), torque_Nm=[6.0, 4.0, 1.5])
     problem = problem.model_copy(update={"duration_s": "free", "duration_bounds_s": (0.3, upper), "refine": None,
                                          "transcription": Discretisation(intervals=60),
                                          "objective": problem.objective.model_copy(update=objective)})

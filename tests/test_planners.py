@@ -65,7 +65,7 @@ def test_hermite_simpson_defect_falls_at_least_eightfold_per_doubling():
     # resolve (docs/objective.md), so here a jerk term makes it smooth and refinement is off
     defects = []
     for n in (25, 50, 100):
-        run = solved(ROOT / "problems" / "hat_3r.yaml", transcription=Transcription(intervals=n),
+        run = solved(ROOT / "problems" / "tutorial_bare_arm.yaml", transcription=Transcription(intervals=n),
                      objective=Objective(jerk=1e-4), refine=None)
         assert run.result.success
         defects.append(max(run.verdict.max_interval_defect_q_rad, run.verdict.max_interval_defect_v_rad_s))

@@ -25,7 +25,7 @@ from conftest import ROOT, run_cli
 from hatopt.outputs import publish
 from hatopt.outputs import report as report_module
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
@@ -47,7 +47,7 @@ def sets(tmp_path_factory):
     assert run_cli("solve", problem, "--out", base / "old", "--no-plots").returncode == 0
     problem.write_text(HAT.read_text().replace("duration_s: 2.0", "duration_s: 2.5"))
     assert run_cli("solve", problem, "--out", base / "new", "--no-plots").returncode == 0
-    return problem, snapshot(base / "old" / "hat_3r"), snapshot(base / "new" / "hat_3r"), base / "old"
+    return problem, snapshot(base / "old" / "tutorial_bare_arm"), snapshot(base / "new" / "tutorial_bare_arm"), base / "old"
 
 
 def _with_old_set(sets, tmp_path) -> Path:
@@ -119,7 +119,7 @@ def solved_hat():
 def test_a_full_disk_at_any_file_of_the_set_leaves_the_previous_set(tmp_path, monkeypatch, solved_hat):
     """The k-th file written fails with ENOSPC, for every k: the folder keeps its previous set,
     byte for byte, and no temporary folder or file is left."""
-    folder = tmp_path / "hat_3r"
+    folder = tmp_path / "tutorial_bare_arm"
     solved_hat.save(folder, plots=False)
     before = snapshot(folder)
     newer = dataclasses.replace(solved_hat, report={**solved_hat.report, "description": "a newer run"})
@@ -153,7 +153,7 @@ def test_a_full_disk_through_the_command_line_is_one_line_and_exit_2(tmp_path, m
     monkeypatch.setenv("HATOPT_PROGRESS_LINES", "0")
     out = tmp_path / "out"
     assert run_cli("solve", HAT, "--out", out, "--no-plots").returncode == 0
-    before = snapshot(out / "hat_3r")
+    before = snapshot(out / "tutorial_bare_arm")
 
     def full(target, data):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -163,9 +163,9 @@ def test_a_full_disk_through_the_command_line_is_one_line_and_exit_2(tmp_path, m
         cli.run(["solve", str(HAT), "--out", str(out), "--no-plots"])
     assert exited.value.code == 2
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert lines == [f"error: cannot write {out}/hat_3r/: No space left on device; {out}/hat_3r/ holds its "
+    assert lines == [f"error: cannot write {out}/tutorial_bare_arm/: No space left on device; {out}/tutorial_bare_arm/ holds its "
                      f"earlier results, unchanged (the unfinished new set was discarded)"], lines
-    assert snapshot(out / "hat_3r") == before and leftovers(out) == []
+    assert snapshot(out / "tutorial_bare_arm") == before and leftovers(out) == []
 
 
 # --- killed at a stage: a process of its own -------------------------------------------------
@@ -205,7 +205,7 @@ def test_killed_while_writing_leaves_the_old_set_or_the_new_one(tmp_path, sets, 
     problem, old, new, _ = sets
     out = _with_old_set(sets, tmp_path)
     code, lines = _run_until(["solve", problem, "--out", out, "--no-plots"], "writing", signum)
-    got = snapshot(out / "hat_3r")
+    got = snapshot(out / "tutorial_bare_arm")
     assert got == old or _same_set(got, new), sorted(got)
     if signum == signal.SIGKILL:
         assert code == -signal.SIGKILL
@@ -218,7 +218,7 @@ def test_killed_while_writing_leaves_the_old_set_or_the_new_one(tmp_path, sets, 
             assert ("holds the new results, complete" in said) == (got != old), said
     # the next run finds whatever the killed one left beside the folder, and removes it
     assert run_cli("solve", problem, "--out", out, "--no-plots").returncode == 0
-    assert leftovers(out) == [] and _same_set(snapshot(out / "hat_3r"), new)
+    assert leftovers(out) == [] and _same_set(snapshot(out / "tutorial_bare_arm"), new)
 
 
 def test_interrupted_while_drawing_keeps_the_old_set_and_says_so(tmp_path, sets):
@@ -227,9 +227,9 @@ def test_interrupted_while_drawing_keeps_the_old_set_and_says_so(tmp_path, sets)
     out = _with_old_set(sets, tmp_path)
     code, lines = _run_until(["solve", problem, "--out", out], "drawing torques.png", signal.SIGINT)
     assert code == 130, lines
-    assert lines[-1] == f"interrupted: {out}/hat_3r/ holds its earlier results, unchanged (the unfinished new " \
+    assert lines[-1] == f"interrupted: {out}/tutorial_bare_arm/ holds its earlier results, unchanged (the unfinished new " \
                         f"set was discarded)", lines
-    assert snapshot(out / "hat_3r") == old and leftovers(out) == []
+    assert snapshot(out / "tutorial_bare_arm") == old and leftovers(out) == []
 
 
 def test_sigkill_while_drawing_leaves_a_stale_folder_that_the_next_run_removes(tmp_path, sets):
@@ -237,9 +237,9 @@ def test_sigkill_while_drawing_leaves_a_stale_folder_that_the_next_run_removes(t
     out = _with_old_set(sets, tmp_path)
     code, lines = _run_until(["solve", problem, "--out", out], "drawing joints.png", signal.SIGKILL)
     assert code == -signal.SIGKILL
-    assert snapshot(out / "hat_3r") == old
+    assert snapshot(out / "tutorial_bare_arm") == old
     assert [name.split("-")[0] for name in leftovers(out)] == [".hat_3r.new"]  # what SIGKILL leaves
     assert run_cli("solve", problem, "--out", out, "--no-plots").returncode == 0
     assert leftovers(out) == []
-    got = snapshot(out / "hat_3r")
+    got = snapshot(out / "tutorial_bare_arm")
     assert _same_set(got, new)

@@ -19,7 +19,7 @@ import pytest
 
 from conftest import ROOT
 
-HAT = ROOT / "problems" / "hat_3r.yaml"
+HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 

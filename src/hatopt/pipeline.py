@@ -24,7 +24,7 @@ from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_du
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.checks.active import active_limits
 from hatopt.planners.optimality import optimality_check
-from hatopt.planners.multistart import StartOutcome, best, solve_starts, warm_starts
+from hatopt.planners.multistart import StartOutcome, best, solve_starts, start_trajectory, warm_starts
 from hatopt.planners.refine import solve_refined
 from hatopt.problem import Problem
 from hatopt.task import Task
@@ -85,10 +85,15 @@ class Outcome:
 
 
 def path_constraint(task: Task) -> PathConstraint | None:
-    """The task's collision-avoidance constraints for the optimiser, or None without a scene."""
+    """The task's path constraints for the optimiser, or None without a scene: the clearance rows
+    and, for ``goal.place_on``, the final descent along the crown's axis (``planners.descent``)."""
     if task.scene is None:
         return None
-    function, names = clearance_function(task.model, task.scene, task.hat)
+    function, names = clearance_function(task.model, task.scene, task.hat, target=task.place_on)
+    if task.place_on is not None:
+        from hatopt.planners.descent import with_descent
+
+        return with_descent(task, function, names, CLEARANCE_GUARD_M)
     return PathConstraint(function, names, CLEARANCE_GUARD_M)
 
 
@@ -179,7 +184,8 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
     best converged one (the first start when none converges). Every start's row goes to
     ``extra["multistart"]``."""
     began = time.perf_counter()
-    first = transcribe_and_solve(task, baseline.trajectory, on_iteration, path_constraint=constraint)
+    first = transcribe_and_solve(task, start_trajectory(task, None, duration, baseline.trajectory), on_iteration,
+                                 path_constraint=constraint)
     starts = warm_starts(task, goal)
     outcomes = [StartOutcome(starts[0], first, time.perf_counter() - began)]
     if len(starts) > 1:

@@ -51,16 +51,45 @@ from hatopt.trajectory import PolynomialTrajectory, Trajectory
 @dataclass(frozen=True)
 class PathConstraint:
     """Constraints g(q) >= lower at every node (obstacle clearance): a CasADi function of q, its
-    rows' names, and the lower bound (which carries a guard for what happens between the nodes).
+    rows' names, and the lower bound (which carries a guard for what happens between the nodes):
+    one number, or one per row.
 
-    ``active`` (rows x nodes, bool) imposes only those (row, node) pairs; None imposes all
-    (see ``planners.lazy`` for how the pairs are chosen and why the result is the same)."""
+    ``windows`` (one ``(start, end)`` per row, fractions of the duration) imposes a row only at the
+    nodes whose time lies in its window (at least the first node at or after ``start``): e.g. the
+    hat's final descent along its crown's axis. None: every row at every node.
+
+    ``active`` (rows x nodes, bool) imposes only those (row, node) pairs; None with ``lazy``
+    chooses them lazily (``planners.lazy``: the answer is the full problem's), ``lazy`` False
+    imposes every allowed pair."""
 
     function: object
     names: list[str]
-    lower: float
+    lower: float | np.ndarray
+    windows: tuple | None = None
     active: np.ndarray | None = None
-    lazy: bool = True  # with active None: choose the rows lazily (planners.lazy); False imposes all
+    lazy: bool = True
+
+    @property
+    def lower_per_row(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.lower, float), (len(self.names),)).copy()
+
+    @property
+    def windowed(self) -> np.ndarray:
+        """Rows with a time window (the descent): always imposed inside it, never lazily."""
+        return np.array([self.windows is not None and tuple(w) != (0.0, 1.0) for w in (self.windows or
+                                                                                       [None] * len(self.names))])
+
+    def allowed(self, times: np.ndarray) -> np.ndarray:
+        """(rows x nodes): the pairs each row's window allows, for node ``times`` in fractions of T."""
+        if self.windows is None:
+            return np.ones((len(self.names), len(times)), bool)
+        out = np.zeros((len(self.names), len(times)), bool)
+        for row, (start, end) in enumerate(self.windows):
+            inside = (times >= start - 1e-9) & (times <= end + 1e-9)
+            if not inside.any():
+                inside[np.flatnonzero(times >= start - 1e-9)[:1]] = True
+            out[row] = inside
+        return out
 
     def values(self, Q: np.ndarray) -> np.ndarray:
         """g at the configurations ``Q`` (n x k): (rows x k)."""
@@ -118,7 +147,7 @@ class _Block:
     unit: str
     columns: str  # "node" or "interval"
     column_numbers: np.ndarray | None = None  # global node/interval index of each column, if not 0, 1, ...
-    row_names: list[str] | None = None  # what each row is, where "joint i" is not (clearance pairs)
+    row_names: list[str] | None = None  # what each row is, where "joint i" is not (path constraints)
 
     @property
     def size(self) -> int:
@@ -220,20 +249,24 @@ class Transcription:
         happens between the nodes, which the verifier checks densely)."""
         names = constraint.names
         self.path_constraint_names = names
-        if constraint.active is None:
-            bound = (np.full(len(names), constraint.lower), np.full(len(names), np.inf))
-            self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), *bound, "m", "node",
-                                      row_names=names))
+        lower = constraint.lower_per_row
+        active = constraint.active
+        if active is None and constraint.windows is None:
+            self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), lower,
+                                      np.full(len(names), np.inf), "m", "node", row_names=list(names)))
             return
+        if active is None:
+            active = constraint.allowed(self.node_times(1.0))
         at_node = {}  # g at each node that carries an imposed row, built once per node
-        for row in np.flatnonzero(constraint.active.any(axis=1)):
-            nodes = np.flatnonzero(constraint.active[row])
+        for row in np.flatnonzero(active.any(axis=1)):
+            nodes = np.flatnonzero(active[row])
             for k in nodes:
                 if k not in at_node:
                     at_node[k] = constraint.function(self.Q[:, int(k)])
             expr = ca.horzcat(*[at_node[k][int(row)] for k in nodes])
-            self.blocks.append(_Block("clearance", expr, np.array([constraint.lower]), np.array([np.inf]), "m", "node",
-                                      nodes, row_names=[names[row]]))
+            name = "descent" if names[row].startswith("descent/") else "clearance"
+            self.blocks.append(_Block(name, expr, lower[[row]], np.array([np.inf]), "m", "node", nodes,
+                                      row_names=[names[row]]))
 
     def dynamic_nodes(self) -> list[int]:
         """Global node indices that carry an acceleration and a torque."""
@@ -414,7 +447,7 @@ class Transcription:
                 if block.column_numbers is not None:
                     bad = block.column_numbers[bad]
                 if bad.size:
-                    label = self._component_name(block, r) if block.name in ("final pose", "clearance") \
+                    label = self._component_name(block, r) if block.name == "final pose" or block.row_names \
                         else f"joint {r + 1}"
                     span = f"{bad[0] + 1}" if bad.size == 1 else f"{bad[0] + 1}–{bad[-1] + 1}"
                     where = f", {block.columns}s {span}," if cols > 1 else ""
@@ -477,8 +510,9 @@ def transcribe_and_solve(
     if lazy:  # only the clearance rows that can bind (planners.lazy); more are added if violated
         from hatopt.planners import lazy as rows
 
+        allowed = path_constraint.allowed(mesh_node_times(scheme, fractions, 1.0))
         constraint = rows.initial_rows(path_constraint, warm_start.sample(
-            mesh_node_times(scheme, fractions, warm_start.duration))["q"].T)
+            mesh_node_times(scheme, fractions, warm_start.duration))["q"].T, allowed)
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
     for round_ in range(1, 100):
         nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout)
@@ -490,10 +524,11 @@ def transcribe_and_solve(
         trajectory = nlp.trajectory(sol.x)
         if not lazy or not sol.success:
             break
-        missing = rows.missing_rows(constraint, trajectory.sample(nlp.node_times(trajectory.duration))["q"].T)
+        missing = rows.missing_rows(constraint, trajectory.sample(nlp.node_times(trajectory.duration))["q"].T,
+                                    allowed)
         if not missing.any():
             break
-        constraint = rows.with_rows(constraint, missing, round_)
+        constraint = rows.with_rows(constraint, missing, round_, allowed)
         warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])

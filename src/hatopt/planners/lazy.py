@@ -36,20 +36,26 @@ def _dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
     return out
 
 
-def initial_rows(constraint: PathConstraint, Q: np.ndarray) -> PathConstraint:
-    """``constraint`` imposing the rows near binding at the configurations ``Q`` (n x nodes)."""
+def initial_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray) -> PathConstraint:
+    """``constraint`` imposing, among the ``allowed`` (row, node) pairs, the windowed rows (the
+    descent) everywhere and the others near binding at the configurations ``Q`` (n x nodes)."""
     values = constraint.values(Q)
-    return replace(constraint, active=_dilate(values < constraint.lower + ACTIVATION_M))
+    near = _dilate(values < constraint.lower_per_row[:, None] + ACTIVATION_M)
+    active = allowed & (near | constraint.windowed[:, None])
+    return replace(constraint, active=active)
 
 
-def missing_rows(constraint: PathConstraint, Q: np.ndarray) -> np.ndarray:
-    """The (row, node) pairs violated at ``Q`` that ``constraint`` does not impose."""
+def missing_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """The allowed (row, node) pairs violated at ``Q`` that ``constraint`` does not impose."""
     values = constraint.values(Q)
-    return (values < constraint.lower - VIOLATION_TOL_M) & ~constraint.active
+    return (values < constraint.lower_per_row[:, None] - VIOLATION_TOL_M) & allowed & ~constraint.active
 
 
-def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int) -> PathConstraint:
-    """``constraint`` imposing also ``missing`` (and their neighbours); every row after MAX_ROUNDS."""
+def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None
+              ) -> PathConstraint:
+    """``constraint`` imposing also ``missing`` (and their neighbours, where allowed); every
+    allowed row after MAX_ROUNDS."""
+    allowed = np.ones_like(constraint.active) if allowed is None else allowed
     if round_ >= MAX_ROUNDS:
-        return replace(constraint, active=np.ones_like(constraint.active))
-    return replace(constraint, active=constraint.active | _dilate(missing))
+        return replace(constraint, active=allowed.copy())
+    return replace(constraint, active=constraint.active | (_dilate(missing) & allowed))

@@ -86,12 +86,22 @@ def warm_starts(task: Task, goal) -> list[WarmStart]:
     return starts
 
 
-def start_trajectory(task: Task, start: WarmStart, duration: float):
-    """The warm-start trajectory of ``start`` over ``duration`` seconds."""
+def start_trajectory(task: Task, start: WarmStart | None, duration: float, quintic=None):
+    """The warm-start trajectory of ``start`` over ``duration`` seconds (``quintic``: the
+    baseline's own, for the first start, ``start`` None). When the hat goes on a head
+    (``goal.place_on``) the motion is bent to approach from above (``planners.approach``)."""
     intervals = task.problem.transcription.intervals
-    if start.offset is None:
-        return QuinticTrajectory(task.model, task.q_start, start.q_goal, duration, intervals=intervals)
-    return BumpedQuintic(task.model, task.q_start, start.q_goal, duration, start.offset, intervals)
+    if start is None:
+        trajectory = quintic
+    elif start.offset is None:
+        trajectory = QuinticTrajectory(task.model, task.q_start, start.q_goal, duration, intervals=intervals)
+    else:
+        trajectory = BumpedQuintic(task.model, task.q_start, start.q_goal, duration, start.offset, intervals)
+    if task.placement is not None:
+        from hatopt.planners.approach import approach_warm_start
+
+        trajectory = approach_warm_start(task, trajectory)
+    return trajectory
 
 
 @dataclass
