@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from hatopt.checks.geometry import CoalScene, obstacle_bodies, sd_exact
+from hatopt.checks.geometry import required_clearance, CoalScene, obstacle_bodies, sd_exact
 
 CLEARANCE_TOL_M = 1e-6  # as the verifier's gate (checks.verify)
 
@@ -50,14 +50,22 @@ def fixed_part_reasons(model, scene) -> list[str]:
     return reasons
 
 
-def _too_close(checker: CoalScene, q, margin: float) -> tuple[float, str] | None:
-    distance, pair = checker.clearance(q)
-    return (distance, pair) if distance < margin - CLEARANCE_TOL_M else None
+def _too_close(checker: CoalScene, q, scene, target: str | None) -> tuple[float, str, float] | None:
+    """The pair furthest below the clearance it must keep at ``q`` (``geometry.required_clearance``:
+    the margin, or contact where the hat rests on its target), or None when every pair keeps it."""
+    if not checker.pairs:
+        return None
+    distances = checker.distances(q)
+    required = np.array([required_clearance(*name.split("/", 1), scene, target) for name in checker.pairs])
+    k = int(np.argmin(distances - required))
+    return (float(distances[k]), checker.pairs[k], float(required[k])) \
+        if distances[k] < required[k] - CLEARANCE_TOL_M else None
 
 
-def _words(distance: float, pair: str, margin: float) -> str:
+def _words(distance: float, pair: str, required: float) -> str:
     apart = f"overlap by {-distance * 1000:.1f} mm" if distance < 0 else f"are {distance * 1000:.1f} mm apart"
-    return f"{pair.replace('/', ' and ')} {apart}, below the {margin * 1000:g} mm of scene.margin_m"
+    keep = "of scene.margin_m" if required > 0 else "allowed there"
+    return f"{pair.replace('/', ' and ')} {apart}, below the {required * 1000:g} mm {keep}"
 
 
 def scene_reasons(task, solutions) -> list[str]:
@@ -71,11 +79,11 @@ def scene_reasons(task, solutions) -> list[str]:
         return fixed
     checker = CoalScene(task.model, scene, task.hat)
     reasons = []
-    start = _too_close(checker, task.q_start, scene.margin_m)
+    start = _too_close(checker, task.q_start, scene, task.place_on)
     if start is not None:
-        reasons.append(f"at the start, {_words(*start, scene.margin_m)}: every plan starts there")
-    ends = [(s, _too_close(checker, s.q, scene.margin_m)) for s in solutions]
+        reasons.append(f"at the start, {_words(*start)}: every plan starts there")
+    ends = [(s, _too_close(checker, s.q, scene, task.place_on)) for s in solutions]
     if ends and all(close is not None for _, close in ends):
-        detail = "; ".join(f"{s.branch}: {_words(*close, scene.margin_m)}" for s, close in ends)
+        detail = "; ".join(f"{s.branch}: {_words(*close)}" for s, close in ends)
         reasons.append(f"at the goal, every configuration of the goal pose is too close to an obstacle ({detail})")
     return reasons

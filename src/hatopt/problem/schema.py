@@ -298,7 +298,7 @@ class PlaceOnGoal(Strict):
     descent_m: Positive = 0.05
     lateral_tol_m: Positive = 0.002
     descent_time_fraction: Annotated[float, StrictValue(), Field(gt=0, lt=1)] = 0.25
-    ik_branch: Literal["closest", "elbow-up", "elbow-down"] = "closest"
+    ik_branch: Literal["best", "closest", "elbow-up", "elbow-down"] = "best"  # as PlanarGoal.ik_branch
     _rest: Any = PrivateAttr(default=None)
 
     @property
