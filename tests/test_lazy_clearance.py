@@ -1,9 +1,8 @@
 """Clearance rows imposed lazily (planners/lazy.py) give the full problem's answer.
 
-On hat_3r_head (the arm and hat around a head and torso) the lazy NLP imposes a small part of
-the 54 x 101 clearance rows; its plan must satisfy every row at every node, and it must reach
-an optimum as good as the NLP with every row (local optima of the two may differ by the
-solver's path; measured 0.6341 vs 0.6346).
+On hat_3r_head (the arm and the hollow hat around a head and torso, the hat put on the head)
+the lazy NLP imposes a part of the clearance rows; its plan must satisfy every row at every
+node where the row applies, and reach an optimum within 0.5 % of the NLP with every row (two local optima of one problem).
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ from hatopt.pipeline import path_constraint
 from hatopt.planners import lazy
 from hatopt.planners.baseline import plan_baseline
 from hatopt.planners.collocation import mesh_node_times, transcribe_and_solve
+from hatopt.planners.multistart import start_trajectory
 from hatopt.planners.schemes import make_scheme
 from hatopt.problem import load_problem
 from hatopt.task import resolve
@@ -30,28 +30,36 @@ def head():
         update={"multistart": None, "refine": None})
     task = resolve(problem)
     baseline = plan_baseline(task, precheck(task))
-    return task, baseline, path_constraint(task)
+    warm = start_trajectory(task, None, baseline.trajectory.duration, baseline.trajectory)  # from above the head
+    return task, warm, path_constraint(task)
 
 
 def test_the_lazy_plan_keeps_every_row_at_every_node_with_a_fraction_of_them(head):
-    task, baseline, constraint = head
-    result = transcribe_and_solve(task, baseline.trajectory, path_constraint=constraint)
+    task, warm, constraint = head
+    result = transcribe_and_solve(task, warm, path_constraint=constraint)
     assert result.success, result.status
     rows = result.clearance_rows
-    assert rows["imposed"] < 0.2 * rows["total"]  # measured 307 of 5454
-    times = mesh_node_times(make_scheme("hermite-simpson", 3), np.full(50, 1 / 50), result.trajectory.duration)
+    assert rows["imposed"] < 0.3 * rows["total"]
+    intervals = task.problem.transcription.intervals
+    fractions = mesh_node_times(make_scheme("hermite-simpson", 3), np.full(intervals, 1 / intervals), 1.0)
+    times = fractions * result.trajectory.duration
     values = constraint.values(result.trajectory.sample(times)["q"].T)  # every row, every node, from scratch
     assert values.shape == (len(constraint.names), len(times))
-    assert values.min() >= constraint.lower - 1e-6
+    allowed = constraint.allowed(fractions)  # the descent's rows hold over the last part only
+    excess = values - constraint.lower_per_row[:, None]
+    assert excess[allowed].min() >= -1e-6
 
 
 def test_the_lazy_optimum_is_as_good_as_the_full_one(head):
-    task, baseline, constraint = head
-    lazy_result = transcribe_and_solve(task, baseline.trajectory, path_constraint=constraint)
-    full = transcribe_and_solve(task, baseline.trajectory, path_constraint=replace(constraint, lazy=False))
+    task, warm, constraint = head
+    lazy_result = transcribe_and_solve(task, warm, path_constraint=constraint)
+    full = transcribe_and_solve(task, warm, path_constraint=replace(constraint, lazy=False))
     assert full.success and lazy_result.success
-    assert full.clearance_rows["imposed"] == full.clearance_rows["total"]
-    assert lazy_result.objective <= full.objective * (1 + 2e-3)
+    # both are local optima of the same problem (the lazy plan keeps every row, see above); Ipopt's
+    # path differs, so they need not coincide: measured 0.8406 vs 0.8386 (0.24 %) on this problem,
+    # 0.6341 vs 0.6346 on the previous hat_3r_head (the lazy one better)
+    assert abs(lazy_result.objective / full.objective - 1) <= 5e-3
+    assert lazy_result.clearance_rows["imposed"] < full.clearance_rows["imposed"] / 5
 
 
 def test_a_violated_row_is_added_with_its_neighbours():

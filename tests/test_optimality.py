@@ -62,7 +62,7 @@ def test_the_reported_active_limits_are_where_the_plan_is_at_its_limits():
 def test_a_minimum_time_plan_rides_a_limit_almost_all_the_time():
     """Time-optimal control with bounded inputs is bang-bang: at (almost) every instant some
     limit is active (Pontryagin). The reported arcs must cover nearly the whole motion."""
-    run = solved(ROOT / "problems" / "hat_3r_min_time.yaml")
+    run = solved(ROOT / "problems" / "tutorial_bare_arm.yaml", duration_s="free")  # nothing but the limits
     trajectory = run.result.trajectory
     t = np.linspace(0.0, trajectory.duration, 2001)
     covered = np.zeros(t.shape, bool)

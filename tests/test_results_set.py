@@ -238,7 +238,7 @@ def test_sigkill_while_drawing_leaves_a_stale_folder_that_the_next_run_removes(t
     code, lines = _run_until(["solve", problem, "--out", out], "drawing joints.png", signal.SIGKILL)
     assert code == -signal.SIGKILL
     assert snapshot(out / "tutorial_bare_arm") == old
-    assert [name.split("-")[0] for name in leftovers(out)] == [".hat_3r.new"]  # what SIGKILL leaves
+    assert [name.split("-")[0] for name in leftovers(out)] == [".tutorial_bare_arm.new"]  # what SIGKILL leaves
     assert run_cli("solve", problem, "--out", out, "--no-plots").returncode == 0
     assert leftovers(out) == []
     got = snapshot(out / "tutorial_bare_arm")

@@ -73,7 +73,7 @@ def test_sigterm_while_the_solver_iterates_exits_143_and_writes_nothing(tmp_path
     code, lines, stdout = _signalled([sys.executable, "-m", "hatopt", "solve", path, "--out", out, "--no-plots"],
                                      r" iteration 1$", signal.SIGTERM, env={"HATOPT_PROGRESS_LINES": "1"})
     assert code == 143, lines
-    progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r: ")
+    progress = re.compile(r"^\d\d:\d\d:\d\d tutorial_bare_arm: ")
     others = [line for line in lines if not progress.match(line)]
     assert others == ["terminated (SIGTERM): the problem being solved wrote nothing; earlier results are intact"], \
         lines

@@ -41,7 +41,7 @@ RK4_S_PER_STEP = 2.5e-5
 COAL_S_PER_DISTANCE = 5e-6
 MIN_RK4_STEPS = 32  # per interval, as checks.verify
 CLEARANCE_RATE_HZ = 1000.0  # as checks.verify
-MAX_SECONDS = 60.0
+MAX_SECONDS = 300.0  # five minutes: the shipped hat problems estimate 48-71 s (the hollow hat, the descent, 100-150 intervals)
 MAX_BYTES = 4 * 2**30
 DEFAULT_BUDGET = 1.0
 
