@@ -50,6 +50,41 @@ def solved(path: Path, **updates) -> Solved:
     return _cache[key]
 
 
+def signal_at_line(command: list, pattern: str, signum: int, env: dict | None = None,
+                   drop: tuple = ()) -> tuple[int, list[str], str]:
+    """Start ``command`` (this environment plus ``env``, without the variables in ``drop``), send
+    ``signum`` at the first stderr line matching the regular expression ``pattern`` (a stage the
+    run announces, not a guessed sleep); return (exit code, stderr lines without their newlines,
+    stdout)."""
+    import re
+    import threading
+
+    environment = {k: v for k, v in {**os.environ, **(env or {})}.items() if k not in drop}
+    process = subprocess.Popen([str(c) for c in command], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=environment)
+    lines: list[str] = []
+    seen = threading.Event()
+
+    def read():
+        for line in process.stderr:
+            lines.append(line.rstrip("\n"))
+            if re.search(pattern, line):
+                seen.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert seen.wait(timeout=300), "\n".join(lines)
+        process.send_signal(signum)
+        process.wait(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    reader.join(timeout=10)
+    return process.returncode, lines, process.stdout.read()
+
+
 def run_cli(*args, cwd=None):
     """Run ``python -m hatopt ARGS`` as a user would; return the CompletedProcess."""
     return subprocess.run([sys.executable, "-m", "hatopt", *map(str, args)], capture_output=True, text=True,

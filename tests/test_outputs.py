@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
-import subprocess
 import sys
-import threading
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, signal_at_line
 from hatopt.outputs import report as report_module
 from hatopt.pipeline import solve_problem
 from hatopt.problem import load_problem
@@ -80,36 +77,16 @@ def test_ctrl_c_during_a_solve_exits_130_and_writes_nothing(tmp_path):
     ~150 iterations, so the solve is still running (had it finished, the exit code would be
     0 or 1, not 130)."""
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "hatopt", "solve", str(ROOT / "problems" / "hat_3r_head.yaml"),
-                                "--out", str(out), "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env={k: v for k, v in os.environ.items() if k != "HATOPT_PROGRESS_LINES"})
-    lines: list[str] = []
-    iterating = threading.Event()
-
-    def read_stderr():
-        for line in process.stderr:
-            lines.append(line)
-            if " iteration " in line:
-                iterating.set()
-
-    reader = threading.Thread(target=read_stderr, daemon=True)
-    reader.start()
-    try:
-        assert iterating.wait(timeout=300), "no solver iteration within 300 s:\n" + "".join(lines)
-        process.send_signal(signal.SIGINT)
-        process.wait(timeout=120)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-    reader.join(timeout=10)
-    stderr = "".join(lines)
-    assert process.returncode == 130, stderr
+    code, lines, stdout = signal_at_line([sys.executable, "-m", "hatopt", "solve", ROOT / "problems" / "hat_3r_head.yaml",
+                                          "--out", out, "--no-plots"], " iteration ", signal.SIGINT,
+                                         drop=("HATOPT_PROGRESS_LINES",))
+    stderr = "\n".join(lines)
+    assert code == 130, stderr
     progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r_head: (building the NLP|Ipopt iteration \d+)$")
     assert progress.match(lines[0]) and progress.match(lines[-2]), stderr  # stages, then iterations
-    others = [line for line in lines if not progress.match(line.rstrip("\n"))]
+    others = [line for line in lines if not progress.match(line)]
     assert len(others) == 1 and others[0].startswith("interrupted: "), stderr  # one line, no traceback
-    assert "Traceback" not in stderr and process.stdout.read() == ""
+    assert "Traceback" not in stderr and stdout == ""
     assert not out.exists()
 
 

@@ -12,16 +12,16 @@ from __future__ import annotations
 import dataclasses
 import errno
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, signal_at_line
 from hatopt.outputs import publish
 from hatopt.outputs import report as report_module
 
@@ -173,31 +173,9 @@ def test_a_full_disk_through_the_command_line_is_one_line_and_exit_2(tmp_path, m
 def _run_until(args, stage: str, signum: int) -> tuple[int, list[str]]:
     """Run ``hatopt ARGS`` with progress lines, send ``signum`` once a stderr line contains
     ``stage``; return (exit code, stderr lines)."""
-    env = {**os.environ, "HATOPT_PROGRESS_LINES": "1"}
-    process = subprocess.Popen([sys.executable, "-m", "hatopt", *map(str, args)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, env=env)
-    lines: list[str] = []
-    reached = threading.Event()
-
-    def read():
-        for line in process.stderr:
-            lines.append(line.rstrip("\n"))
-            if stage in line:
-                reached.set()
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    try:
-        assert reached.wait(timeout=300), "\n".join(lines)
-        process.send_signal(signum)
-        process.wait(timeout=120)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-    reader.join(timeout=10)
-    process.stdout.close()
-    return process.returncode, lines
+    code, lines, _ = signal_at_line([sys.executable, "-m", "hatopt", *args], re.escape(stage), signum,
+                                    {"HATOPT_PROGRESS_LINES": "1"})
+    return code, lines
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])

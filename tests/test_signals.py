@@ -8,16 +8,13 @@ iterates (the progress line of an iteration).
 
 from __future__ import annotations
 
-import os
 import re
 import signal
-import subprocess
 import sys
-import threading
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, signal_at_line
 
 HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
 EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -26,29 +23,7 @@ EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 def _signalled(command: list, pattern: str, signum: int, env=None) -> tuple[int, list[str], str]:
     """Start ``command``, send ``signum`` at the first stderr line matching ``pattern``; return
     (exit code, stderr lines, stdout)."""
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env={**os.environ, **(env or {})})
-    lines: list[str] = []
-    seen = threading.Event()
-
-    def read():
-        for line in process.stderr:
-            lines.append(line.rstrip("\n"))
-            if re.search(pattern, line):
-                seen.set()
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    try:
-        assert seen.wait(timeout=300), "\n".join(lines)
-        process.send_signal(signum)
-        process.wait(timeout=60)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-    reader.join(timeout=10)
-    return process.returncode, lines, process.stdout.read()
+    return signal_at_line(command, pattern, signum, env)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
