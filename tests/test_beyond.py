@@ -65,6 +65,7 @@ def _min_time(torque=(12.0, 6.0, 2.0), hat_mass=None):
     return problem, run
 
 
+@pytest.mark.slow  # three minimum-time solves of the hat-on-head problem
 def test_minimum_time_grows_with_the_hat_and_shrinks_with_stronger_motors():
     _, nominal = _min_time()
     _, strong = _min_time(torque=(18.0, 9.0, 3.0))
@@ -78,6 +79,7 @@ def test_minimum_time_grows_with_the_hat_and_shrinks_with_stronger_motors():
     assert "faster than the quintic baseline" in summary["verdict"]
 
 
+@pytest.mark.slow  # three solves of the hat-on-head problem
 def test_fixed_duration_around_the_minimum_time_is_feasible_above_and_infeasible_below(tmp_path):
     problem, run = _min_time()
     t_star = run.result.duration_s

@@ -149,6 +149,7 @@ def test_travel_bounds_every_vertexs_motion_relative_to_the_other_piece(baseline
         assert np.all(moved <= C - C[0] + 1e-12), pair.label
 
 
+@pytest.mark.slow  # a Talos solve: minutes
 def test_the_optimum_of_the_shipped_problem_passes_the_hand_through_the_torso_and_thigh(talos):
     """The collocation plan (no self-collision constraints yet): coal confirms the gate's finds
     (the wrist's sensor cylinder is at one point wholly inside the thigh, which coal's own

@@ -126,7 +126,10 @@ def test_validate_and_eom_commands():
 
 
 def test_compare_writes_a_table_across_problems(tmp_path):
-    files = [ROOT / "problems" / f"{name}.yaml" for name in ("hat_3r", "hat_3r_min_time")]
+    bare = (ROOT / "problems" / "tutorial_bare_arm.yaml").read_text()
+    slower = tmp_path / "bare_arm_3s.yaml"  # a second problem that solves in seconds: the bare arm in 3 s
+    slower.write_text(bare.replace("name: tutorial_bare_arm", "name: bare_arm_3s").replace("duration_s: 2.0 ", "duration_s: 3.0 "))
+    files = [ROOT / "problems" / "tutorial_bare_arm.yaml", slower]
     result = run_cli("compare", *files, "--out", tmp_path)
     assert result.returncode == 0, result.stderr
     table = (tmp_path / "comparison.md").read_text()

@@ -9,7 +9,7 @@ import pytest
 from conftest import PROBLEMS, ROOT, solved
 
 
-SLOW = {"hat_3r_head", "talos_hat"}  # minutes each: `pytest -m slow`
+SLOW = {"hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", "talos_hat"}  # a minute or more each: `pytest -m slow`
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])

@@ -215,7 +215,9 @@ def _point_box_distance(points, box: Box):
     return np.hypot(*np.maximum(d, 0).T) + np.minimum(d.max(1), 0)
 
 
-@pytest.mark.parametrize("name", BODY_PROBLEMS)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] if n in ("hat_3r_min_time",
+                                                                                 "hat_3r_weak_shoulder") else [])
+                                  for n in BODY_PROBLEMS])  # the slow ones: `pytest -m slow`
 def test_the_shipped_planar_plans_clear_the_torso(name):
     """Both plans, checked without coal: points every 2 mm along the links (capsules) and on the
     hat's parts' outlines, every 1 ms, against the torso box."""

@@ -50,6 +50,7 @@ def test_the_lazy_plan_keeps_every_row_at_every_node_with_a_fraction_of_them(hea
     assert excess[allowed].min() >= -1e-6
 
 
+@pytest.mark.slow  # the NLP with every row: a minute
 def test_the_lazy_optimum_is_as_good_as_the_full_one(head):
     task, warm, constraint = head
     lazy_result = transcribe_and_solve(task, warm, path_constraint=constraint)

@@ -15,7 +15,8 @@ from hatopt.checks.active import ACTIVE_FRACTION, active_limits
 from hatopt.pipeline import path_constraint
 from hatopt.planners.optimality import TOLERANCE, optimality_check
 
-SLOW = {"hat_3r_head", "talos_hat"}  # obstacles / 7 joints: minutes; `pytest -m slow`
+# the hat-on-head problems (obstacles, descent) and the 7-joint arm: a minute to several each; `pytest -m slow`
+SLOW = {"hat_3r", "hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", "talos_hat"}
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])

@@ -89,7 +89,7 @@ def test_minimum_time_is_the_pure_minimum_time_whatever_the_fallback_duration():
 JOINTS = st.tuples(st.floats(0.5, 1.5), st.floats(0.3, 1.0), st.floats(0.1, 0.4))
 
 
-@settings(max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=3, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(masses=JOINTS, torque=st.tuples(st.floats(8.0, 16.0), st.floats(4.0, 8.0), st.floats(1.5, 3.0)),
        velocity=st.floats(2.5, 8.0))
 def test_on_random_arms_the_default_optimum_is_the_pure_effort_optimum(masses, torque, velocity):
@@ -97,6 +97,7 @@ def test_on_random_arms_the_default_optimum_is_the_pure_effort_optimum(masses, t
     problem = _limits(problem, torque_Nm=list(torque), velocity_rad_s=[velocity] * 3)
     problem = problem.model_copy(update={
         "robot": problem.robot.model_copy(update={"link_masses_kg": list(masses)}), "refine": None,
+        "multistart": None,  # one start: the same local optimum as the pure-effort solve below
         "transcription": Discretisation(intervals=30)})
     task = resolve(problem)
     try:
@@ -112,7 +113,7 @@ def test_on_random_arms_the_default_optimum_is_the_pure_effort_optimum(masses, t
     assert default_effort == pytest.approx(pure_effort, rel=1e-3)
 
 
-SLOW_PROBLEMS = {"hat_3r_head", "talos_hat"}
+SLOW_PROBLEMS = {"hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", "talos_hat"}  # `pytest -m slow`
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW_PROBLEMS

@@ -24,7 +24,7 @@ TALOS = ROOT / "problems" / "talos_hat.yaml"
 
 @pytest.fixture(scope="module")
 def talos():
-    return solved(TALOS)
+    return solved(TALOS, multistart=None)  # one start: the verdicts are what is tested here
 
 
 def test_both_plans_pass_through_the_robots_own_body_and_the_verdict_says_so(talos):
@@ -67,6 +67,7 @@ def test_torques_are_inverse_dynamics_of_the_motion(talos):
     assert np.all(np.abs(samples["tau"]) <= model.effortLimit * (1 + 1e-6))
 
 
+@pytest.mark.slow  # a Talos solve through the CLI, figures included: minutes
 def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
     result = run_cli("solve", TALOS, "--out", tmp_path)
     assert result.returncode == 1, result.stderr  # the optimum passes through the robot's own body
