@@ -18,7 +18,7 @@ from hatopt.pipeline import path_constraint
 from hatopt.planners import lazy
 from hatopt.planners.baseline import plan_baseline
 from hatopt.planners.collocation import mesh_node_times, transcribe_and_solve
-from hatopt.planners.multistart import start_trajectory
+from hatopt.planners.multistart import placed
 from hatopt.planners.schemes import make_scheme
 from hatopt.problem import load_problem
 from hatopt.task import resolve
@@ -30,7 +30,7 @@ def head():
         update={"multistart": None, "refine": None})
     task = resolve(problem)
     baseline = plan_baseline(task, precheck(task))
-    warm = start_trajectory(task, None, baseline.trajectory.duration, baseline.trajectory)  # from above the head
+    warm = placed(task, baseline.trajectory)  # from above the head
     return task, warm, path_constraint(task)
 
 

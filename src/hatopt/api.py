@@ -248,7 +248,7 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     from hatopt.planners.backends import time_split
 
     timings = {"planners": {"baseline": baseline_times, "collocation": {**times, "split": time_split(optimum.stats)}},
-               "wall_time_s": time.perf_counter() - started}
+               **plans.timings, "wall_time_s": time.perf_counter() - started}
     return Result(problem, source, report, timings,
                   PlannerResult("baseline", plans.baseline.trajectory, plans.baseline_verdict, baseline_record),
                   PlannerResult("collocation", optimum.trajectory, plans.verdict, record), task, plans)

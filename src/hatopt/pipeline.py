@@ -24,7 +24,7 @@ from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_du
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.checks.active import active_limits
 from hatopt.planners.optimality import optimality_check
-from hatopt.planners.multistart import StartOutcome, best, solve_starts, start_trajectory, warm_starts
+from hatopt.planners.multistart import StartOutcome, best, placed, solve_starts, warm_starts
 from hatopt.planners.refine import solve_refined
 from hatopt.problem import Problem
 from hatopt.task import Task
@@ -134,6 +134,7 @@ class Plans:
     baseline_verdict: Verdict | None  # None when the caller did not ask for it (see plan)
     verdict: Verdict
     extra: dict
+    timings: dict = field(default_factory=dict)  # the run's times (the starts' wall times), for timings.json
 
     @property
     def model(self):
@@ -150,7 +151,8 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     baseline = plan_baseline(task, goal, duration)
     constraint = path_constraint(task)
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
-    chosen = _best_start(task, goal, baseline, duration, constraint, on_iteration, extra)
+    timings: dict = {}
+    chosen = _best_start(task, goal, baseline, duration, constraint, on_iteration, extra, timings)
     if problem.refine is not None:
         refine = problem.refine
         stage("refining the mesh")
@@ -174,18 +176,17 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     if check:
         stage("checking the optimum on twice the mesh with Radau 3")
         extra["optimality_check"] = optimality_check(task, result, constraint)
-    return Plans(task, baseline, result, baseline_verdict, verdict, extra)
+    return Plans(task, baseline, result, baseline_verdict, verdict, extra, timings)
 
 
 def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, constraint, on_iteration,
-                extra: dict) -> CollocationResult:
+                extra: dict, timings: dict) -> CollocationResult:
     """The optimum from the baseline's quintic and, with ``multistart``, from every other warm
     start (``planners.multistart``), all on the file's mesh and with the baseline's scales; the
     best converged one (the first start when none converges). Every start's row goes to
-    ``extra["multistart"]``."""
+    ``extra["multistart"]``, each start's wall time to ``timings``."""
     began = time.perf_counter()
-    first = transcribe_and_solve(task, start_trajectory(task, None, duration, baseline.trajectory), on_iteration,
-                                 path_constraint=constraint)
+    first = transcribe_and_solve(task, placed(task, baseline.trajectory), on_iteration, path_constraint=constraint)
     starts = warm_starts(task, goal)
     outcomes = [StartOutcome(starts[0], first, time.perf_counter() - began)]
     if len(starts) > 1:
@@ -194,6 +195,7 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
         outcomes += solve_starts(task, starts[1:], duration, constraint, first.scales,
                                  on_start=lambda label: stage(f"warm start done: {label}"), parallel=parallel)
     winner = best(outcomes) or outcomes[0]
+    timings["multistart_wall_s"] = {o.start.label: round(o.wall_s, 3) for o in outcomes if o.result is not None}
     if task.problem.multistart is not None:
         objectives = [float(o.result.objective) for o in outcomes if o.converged]
         extra["multistart"] = {

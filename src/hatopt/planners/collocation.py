@@ -76,8 +76,9 @@ class PathConstraint:
     @property
     def windowed(self) -> np.ndarray:
         """Rows with a time window (the descent): always imposed inside it, never lazily."""
-        return np.array([self.windows is not None and tuple(w) != (0.0, 1.0) for w in (self.windows or
-                                                                                       [None] * len(self.names))])
+        if self.windows is None:
+            return np.zeros(len(self.names), bool)
+        return np.array([tuple(window) != (0.0, 1.0) for window in self.windows])
 
     def allowed(self, times: np.ndarray) -> np.ndarray:
         """(rows x nodes): the pairs each row's window allows, for node ``times`` in fractions of T."""

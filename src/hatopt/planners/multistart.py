@@ -86,22 +86,24 @@ def warm_starts(task: Task, goal) -> list[WarmStart]:
     return starts
 
 
-def start_trajectory(task: Task, start: WarmStart | None, duration: float, quintic=None):
-    """The warm-start trajectory of ``start`` over ``duration`` seconds (``quintic``: the
-    baseline's own, for the first start, ``start`` None). When the hat goes on a head
-    (``goal.place_on``) the motion is bent to approach from above (``planners.approach``)."""
+def placed(task: Task, trajectory):
+    """``trajectory`` as a warm start: when the hat goes on a head (``goal.place_on``) bent to
+    approach it from above (``planners.approach``), else as it is."""
+    if task.placement is None:
+        return trajectory
+    from hatopt.planners.approach import approach_warm_start
+
+    return approach_warm_start(task, trajectory)
+
+
+def start_trajectory(task: Task, start: WarmStart, duration: float):
+    """The warm-start trajectory of ``start`` over ``duration`` seconds (see :func:`placed`)."""
     intervals = task.problem.transcription.intervals
-    if start is None:
-        trajectory = quintic
-    elif start.offset is None:
+    if start.offset is None:
         trajectory = QuinticTrajectory(task.model, task.q_start, start.q_goal, duration, intervals=intervals)
     else:
         trajectory = BumpedQuintic(task.model, task.q_start, start.q_goal, duration, start.offset, intervals)
-    if task.placement is not None:
-        from hatopt.planners.approach import approach_warm_start
-
-        trajectory = approach_warm_start(task, trajectory)
-    return trajectory
+    return placed(task, trajectory)
 
 
 @dataclass
@@ -119,7 +121,7 @@ class StartOutcome:
 
     def summary(self) -> dict:
         """The report's row: label, status, objective, effort, duration, iterations (the wall
-        time goes to timings.json: it differs from run to run)."""
+        time, which differs from run to run, goes to timings.json: ``pipeline.Plans.timings``)."""
         row = {"start": self.start.label}
         if self.result is None:
             return {**row, "status": self.note or "not run"}
