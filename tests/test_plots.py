@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
 import matplotlib.image as mpimg
+import matplotlib.text
 import matplotlib.pyplot as plt
 import numpy as np
 import pinocchio as pin
@@ -13,12 +15,12 @@ import pytest
 from PIL import Image
 
 from hatopt.outputs import plots, workspace
-from hatopt.outputs.plots import planar
+from hatopt.outputs.plots import planar, series
 from hatopt.planners.baseline import plan_baseline
 from hatopt.problem import load_problem
 from hatopt.task import resolve
 from hatopt.planners.schemes import HermiteSimpson
-from hatopt.trajectory import PolynomialTrajectory
+from hatopt.trajectory import PolynomialTrajectory, QuinticTrajectory
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "tutorial_bare_arm.yaml"
 PNGS = ("workspace.png", "joints.png", "torques.png", "snapshots.png")
@@ -118,3 +120,42 @@ def test_hat_at_goal_lies_over_the_head(setup):
     centre, radius = planar.head_circle(problem)
     assert centre[0] == pytest.approx(gx - problem.hat.brim_width_m / 2) and radius > 0
     assert math.isclose(np.linalg.det(rot), 1.0)
+
+
+def _text_boxes(fig):
+    """Window extents of a drawn figure's written texts: titles, axis labels, annotations, the
+    legend, tick labels inside their axis's range (matplotlib keeps the out-of-range ones, unseen)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    texts = list(fig.texts) + [t for legend in fig.legends for t in legend.get_texts()]
+    for ax in fig.axes:
+        texts += [ax.title, ax._left_title, ax.xaxis.label, ax.yaxis.label, *ax.texts]
+        low, high = sorted(ax.get_ylim())
+        texts += [tick.label1 for tick in ax.yaxis.get_major_ticks() if low <= tick.get_loc() <= high]
+    return [(t.get_text(), t.get_window_extent(renderer)) for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def test_joint_plot_of_a_five_joint_arm_has_a_panel_per_joint_and_no_label_overlaps(monkeypatch, tmp_path):
+    problem = load_problem(PROBLEM)
+    robot = problem.robot.model_copy(update={
+        "link_lengths_m": [0.3, 0.2, 0.2, 0.1, 0.1], "link_masses_kg": [1.0, 0.6, 0.5, 0.3, 0.2],
+        "joint_limits": problem.robot.joint_limits.model_copy(update={
+            "lower_deg": [-120, -150, -150, -90, -60], "upper_deg": [180, 150, 150, 90, 60],
+            "velocity_rad_s": [3.0, 3.0, 2.0, 2.0, 1.5], "torque_Nm": [12.0, 6.0, 4.0, 2.0, 1.0]})})
+    problem = problem.model_copy(update={"robot": robot})
+    model = problem.build_model()
+    plan = QuinticTrajectory(model, np.radians([-90, 0, 0, 0, 0]), np.radians([60, 40, 30, -50, 20]), 2.0)
+    captured = {}
+    monkeypatch.setattr(series, "save_png", lambda fig, path: captured.setdefault("fig", fig) and path)
+    series.plot_joints(problem, model, tmp_path / "joints.png", {"baseline": plan})
+    fig = captured["fig"]
+    data_axes = [ax for ax in fig.axes if ax.lines]
+    assert len(data_axes) == 2 * 5  # angle and velocity, one row per joint
+    for i, ax in enumerate(data_axes[::2]):  # each angle panel's dashed limits are that joint's own
+        limits = sorted(line.get_ydata()[0] for line in ax.lines if line.get_linestyle() == "--")
+        assert limits == pytest.approx(sorted(np.degrees([model.lowerPositionLimit[i], model.upperPositionLimit[i]])))
+    boxes = _text_boxes(fig)
+    for k, (text_a, a) in enumerate(boxes):
+        for text_b, b in boxes[k + 1:]:
+            assert not a.overlaps(b), f"{text_a!r} overlaps {text_b!r}"
+    plt.close(fig)

@@ -49,8 +49,14 @@ def _limit_lines(ax, values, label_fmt):
                     xytext=(3, 0), textcoords="offset points", fontsize=7, color=color, va="center", ha="left")
 
 
+OVERLAID_JOINTS = 3  # above this many joints, one row of panels per joint (overlaid labels collide)
+
+
 def plot_joints(problem, model, path: Path, trajectories: dict) -> Path:
-    """Joint angles (deg) and velocities (rad/s) against time; limits dashed."""
+    """Joint angles (deg) and velocities (rad/s) against time; limits dashed. Up to
+    ``OVERLAID_JOINTS`` joints share two panels; more get one row (angle, velocity) each."""
+    if problem.robot.n_joints > OVERLAID_JOINTS:
+        return _plot_joints_per_joint(problem, model, path, trajectories)
     names = list(trajectories)
     styles = planner_styles(names)
     n = problem.robot.n_joints
@@ -82,6 +88,45 @@ def plot_joints(problem, model, path: Path, trajectories: dict) -> Path:
         ax.set_xlim(0, t_end)
     fig.suptitle(f"{title(problem)}: joint angles and velocities ({' vs '.join(names)})")
     fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return save_png(fig, path)
+
+
+def _plot_joints_per_joint(problem, model, path: Path, trajectories: dict) -> Path:
+    """One row per joint: its angle (deg) and velocity (rad/s), each planner in its colour and
+    line style, the joint's limits dashed red and written in the panel's title."""
+    names = list(trajectories)
+    colors, styles = planner_colors(names), planner_styles(names)
+    n = problem.robot.n_joints
+    lower, upper = np.degrees(model.lowerPositionLimit), np.degrees(model.upperPositionLimit)
+    vmax = np.asarray(model.velocityLimit, float)
+    fig, axes = plt.subplots(n, 2, figsize=(11.0, 1.75 * n + 1.3), sharex=True, squeeze=False)
+    samples = {name: _samples(trajectories[name]) for name in names}
+    t_end = max(float(t[-1]) for t, _ in samples.values())
+    for i in range(n):
+        ax_q, ax_v = axes[i]
+        for name in names:
+            t, s = samples[name]
+            ax_q.plot(t, np.degrees(s["q"][:, i]), color=colors[name], ls=styles[name], lw=1.6)
+            ax_v.plot(t, s["v"][:, i], color=colors[name], ls=styles[name], lw=1.6)
+        for ax, (lo, hi) in ((ax_q, (lower[i], upper[i])), (ax_v, (-vmax[i], vmax[i]))):
+            for bound in (lo, hi):
+                ax.axhline(bound, color=LIMIT_COLOR, ls="--", lw=1.0, zorder=1)
+            span = hi - lo
+            ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
+            ax.grid(True, lw=0.4, alpha=0.5)
+            ax.set_xlim(0, t_end)
+        ax_v.axhline(0, color="black", lw=0.5, alpha=0.5)
+        ax_q.set_title(f"joint {i + 1}: q in [{lower[i]:g}°, {upper[i]:g}°]", fontsize=9, loc="left")
+        ax_v.set_title(f"joint {i + 1}: |q̇| ≤ {vmax[i]:g} rad/s", fontsize=9, loc="left")
+        ax_q.set_ylabel(f"q{i + 1} (deg)")
+        ax_v.set_ylabel(f"q̇{i + 1} (rad/s)")
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    handles = [Line2D([], [], color=colors[name], ls=styles[name], lw=1.8, label=name) for name in names]
+    handles.append(Line2D([], [], color=LIMIT_COLOR, ls="--", lw=1.0, label="joint limit"))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
+    fig.suptitle(f"{title(problem)}: joint angles and velocities ({' vs '.join(names)})")
+    fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1))
     return save_png(fig, path)
 
 
