@@ -7,7 +7,6 @@ from pathlib import Path
 
 import matplotlib
 import matplotlib.image as mpimg
-import matplotlib.text
 import matplotlib.pyplot as plt
 import numpy as np
 import pinocchio as pin

@@ -223,3 +223,28 @@ def test_html_draws_the_robot_in_chromium(which, talos, planar, tmp_path):
     assert drawn.mean() > 0.04, f"the robot is not drawn ({drawn.mean():.1%} of the middle differs)"
     r, g, b = (middle[..., k] for k in range(3))
     assert ((r > g + 25) & (r > b + 35)).sum() > 100, "the hat is not drawn"
+
+
+def test_a_long_plan_gets_a_bounded_page_and_gif(planar, tmp_path):
+    """A 1500 s plan: the page keeps MAX_FRAMES frames (fewer a second), the GIF GIF_MAX_FRAMES
+    (played sped up, and saying so), instead of 75 000 frames and gigabytes of memory."""
+    from hatopt.outputs.plots.planar import GIF_FPS, GIF_HOLD_S, GIF_MAX_FRAMES, animate
+    from hatopt.render.html import MAX_FRAMES
+
+    scene, plans = planar
+    long_plans = {name: SampledTrajectory(np.asarray(p.times) * 1500.0 / p.duration, p.q) for name, p in plans.items()}
+    page = write_html(scene, long_plans, tmp_path / "long.html")
+    text = page.path.read_text(encoding="utf-8")
+    data = json.loads(re.search(r'<script id="hatopt-data" type="application/json">(.*?)</script>', text, re.DOTALL)[1])
+    assert data["fps"] == pytest.approx((MAX_FRAMES - 1) / 1500.0)
+    assert all(plan["frames"] == MAX_FRAMES and plan["duration"] == pytest.approx(1500.0) for plan in data["plans"])
+
+    from hatopt.trajectory import QuinticTrajectory
+
+    problem = load_problem(ROOT / "problems" / "hat_3r_head.yaml")
+    model = problem.build_model()
+    slow = QuinticTrajectory(model, problem.q_start, np.array([np.pi / 2, 0.6, 2.2]), 1500.0)
+    gif = animate(problem, model, tmp_path / "long.gif", {"baseline": slow}, dpi=25)
+    with Image.open(gif) as image:
+        # (Pillow merges identical consecutive frames: the held end, the slow start at this size)
+        assert GIF_MAX_FRAMES // 2 < image.n_frames <= GIF_MAX_FRAMES + round(GIF_HOLD_S * GIF_FPS), image.n_frames

@@ -202,14 +202,16 @@ class Result:
 
 
 def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_stage=None,
-          check: bool = False) -> Result:
+          on_warning=None, check: bool = False) -> Result:
     """Plan ``problem`` with both planners (IK + quintic baseline, collocation optimum) and verify
     both with the same checks.
 
     ``on_iteration(k)``: called at each solver iteration (k from 1, again from 1 at each mesh
     refinement round); raising in it (KeyboardInterrupt) stops the solve and is raised here.
     ``on_stage(text)``: told each stage in words ("building the NLP", "verifying the baseline
-    plan"). ``check``: also re-solve the optimum on twice its mesh with another scheme
+    plan"). ``on_warning(text)``: told each plausibility hint (radians in a degree field, a
+    duration far beyond the need: ``problem.plausibility``) before the solve; they are also
+    ``report["warnings"]``. ``check``: also re-solve the optimum on twice its mesh with another scheme
     (``report["optimality_check"]``). ``source``: the file, for report.json (default: the one :func:`load` read).
     An impossible problem (unreachable, too weak, too short) is a Result with ``impossible``
     and ``reasons``, not an exception.
@@ -217,21 +219,30 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     from hatopt.checks.diagnose import ImpossibleProblem, precheck
     from hatopt.outputs.report import build_report, planner_entry, split_timings
     from hatopt.pipeline import plan, stages
+    from hatopt.problem.plausibility import duration_hint, unit_hints
     from hatopt.task import resolve
 
     if source is None:
         source = getattr(problem, _SOURCE, None) or "<python>"
     tell = on_stage or (lambda text: None)
+    warn = on_warning or (lambda text: None)
     building = "building the NLP" + (" (and compiling it, once per problem: about a minute)"
                                      if problem.solver.compile else "")
     tell(building)
     started = time.perf_counter()
+    hints = unit_hints(problem)
+    for hint in hints:
+        warn(hint)
     task = resolve(problem)
     try:
         goal = precheck(task)
     except ImpossibleProblem as exc:
-        report = build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons})
+        report = build_report(problem, source, {}, {"impossible": True, "reasons": exc.reasons,
+                                                    **({"warnings": hints} if hints else {})})
         return Result(problem, source, report, {"wall_time_s": time.perf_counter() - started}, task=task)
+    for hint in duration_hint(problem, task.model, task.q_start, goal[0].q):
+        hints.append(hint)
+        warn(hint)
     with stages(tell):
         plans = plan(task, goal, on_iteration, check=check)
     optimum = plans.result
@@ -244,7 +255,7 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     record, times = split_timings(solver)
     planners = {"baseline": planner_entry(plans.baseline_verdict, baseline_record),
                 "collocation": planner_entry(plans.verdict, record)}
-    report = build_report(problem, source, planners, plans.extra)
+    report = build_report(problem, source, planners, {**plans.extra, **({"warnings": hints} if hints else {})})
     from hatopt.planners.backends import time_split
 
     timings = {"planners": {"baseline": baseline_times, "collocation": {**times, "split": time_split(optimum.stats)}},

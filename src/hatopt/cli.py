@@ -119,6 +119,11 @@ class _Progress:
         self.stage(f"{self.label} iteration {k}" + (f" (mesh round {self.round})" if self.round > 1 else ""))
 
 
+def _warning(text: str) -> None:
+    """One warning line on stderr (a plausibility hint: the input is valid but probably a slip)."""
+    err.print(f"[bold yellow]warning:[/] {escape(text)}", markup=True, soft_wrap=True)
+
+
 def _error(text: str) -> None:
     """One error line on stderr."""
     err.print(f"[bold red]error:[/] {escape(text)}", markup=True, soft_wrap=True)
@@ -220,7 +225,8 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
     with _Progress(problem.name, BACKENDS[problem.solver.backend].label) as progress:
         try:
             outcome = solve_problem(problem, path, out_dir, on_iteration=progress.iteration, plots=plots,
-                                    on_stage=progress.building, check=check)
+                                    on_stage=progress.building, check=check,
+                                    on_warning=lambda text: _warning(f"{path}: {text}"))
         except SolverOptionError as exc:
             progress.discard()
             err.print(f"[bold red]error:[/] {escape(f'{path}: {exc}')}", markup=True, soft_wrap=True)

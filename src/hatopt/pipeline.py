@@ -208,7 +208,7 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
 
 
 def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True,
-                  on_stage=None, check: bool = False) -> Outcome:
+                  on_stage=None, check: bool = False, on_warning=None) -> Outcome:
     """Plan ``problem`` with both planners, verify both, write everything to ``out_dir/NAME``:
     :func:`hatopt.api.solve`, then :meth:`~hatopt.api.Result.save`. Refuses (OutputCollision,
     before solving, nothing written) a folder holding the results of another source file."""
@@ -217,7 +217,7 @@ def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=Non
 
     folder = Path(out_dir) / problem.name
     check_destination(folder, source)
-    result = solve(problem, on_iteration, source=source, on_stage=on_stage, check=check)
+    result = solve(problem, on_iteration, source=source, on_stage=on_stage, on_warning=on_warning, check=check)
     files = result.save(folder, plots=plots, on_stage=on_stage)
     return Outcome(result.report, folder, files, result.timings, result)
 

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from hatopt.problem.budget import MAX_REPLAY_STEPS
 from hatopt.checks.geometry import min_clearance_along, required_clearance
 from hatopt.task import Task
 from hatopt.trajectory import Trajectory
@@ -72,6 +73,7 @@ class Verdict:
     body_pairs_checked: int = 0
     # goal.place_on: the resting condition and the final descent, measured (checks.resting)
     placement: dict | None = None
+    rk4_step_s: float = 0.0  # the re-integration step used (verify.rk4_step_s unless replay_step raised it)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -124,6 +126,14 @@ def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, 
 def worst_interval_gaps(model: pin.Model, trajectory: Trajectory, rk4_step: float) -> np.ndarray:
     """Per interval, the larger of the position and velocity re-integration gaps."""
     return np.maximum(*interval_defects(model, trajectory, rk4_step))
+
+
+def replay_step(duration: float, rk4_step: float) -> float:
+    """The RK4 step actually used: ``verify.rk4_step_s``, raised so that one pass over the plan
+    takes at most :data:`MAX_REPLAY_STEPS` steps. A plan of up to 100 s at 1 ms keeps its step;
+    a 1500 s one is replayed at 15 ms instead of running for minutes after the solve (a plan that
+    long moves slowly; the report says when the step was raised)."""
+    return max(float(rk4_step), float(duration) / MAX_REPLAY_STEPS)
 
 
 def open_loop(model: pin.Model, trajectory: Trajectory, rk4_step: float):
@@ -282,17 +292,19 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
     if orientation_error > settings.orientation_tol_rad and oriented:
         violations.append(f"final pose: gripper orientation is off by {orientation_error:.3g} rad")
 
-    gaps_q, gaps_v = interval_defects(model, trajectory, settings.rk4_step_s)
+    step = replay_step(trajectory.duration, settings.rk4_step_s)
+    gaps_q, gaps_v = interval_defects(model, trajectory, step)
     gaps = np.maximum(gaps_q, gaps_v)
-    for first, last in _runs(gaps > settings.defect_tol):
+    for first, last in _runs(~(gaps <= settings.defect_tol)):  # a diverged (NaN) gap fails too
         worst = float(np.max(gaps[first : last + 1]))
+        gap = f"{worst:.3g}" if np.isfinite(worst) else "not finite (the re-integration diverged)"
         violations.append(
-            f"dynamics: re-integration gap {worst:.3g} exceeds {settings.defect_tol:g} "
+            f"dynamics: re-integration gap {gap} exceeds {settings.defect_tol:g} "
             f"on intervals {first + 1}–{last + 1}"
         )
 
     residuals = residual_estimate(model, trajectory)
-    q_sim, _ = open_loop(model, trajectory, settings.rk4_step_s)
+    q_sim, _ = open_loop(model, trajectory, step)
     resim_error, _ = gripper_pose_error(model, goal.frame, q_sim, position, rotation)
 
     clearance, too_close = clearance_violations(task, trajectory)
@@ -331,4 +343,5 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
         body_clearance=body_pairs,
         body_pairs_checked=body_checked,
         placement=placement,
+        rk4_step_s=step,
     )

@@ -22,6 +22,7 @@ import numpy as np
 from hatopt import __version__
 from hatopt.outputs.files import write_bytes, write_text
 from hatopt.trajectory import Trajectory
+from hatopt.problem.budget import MAX_REPLAY_STEPS
 
 CSV_SAMPLES_PER_INTERVAL = 10
 TIMINGS_FILE = "timings.json"
@@ -105,6 +106,7 @@ def build_report(problem, source: str, planners: dict, extra: dict | None = None
         "duration_s": problem.duration_s,
         "transcription": problem.transcription.model_dump(),
         "goal": problem.goal.model_dump(mode="json"),
+        "rk4_step_s": problem.verify.rk4_step_s,  # asked; each planner's entry has the step used
         "planners": planners,
     }
     if hasattr(problem.goal, "resting"):  # goal.place_on: where the hat rests, computed from the shapes
@@ -193,6 +195,18 @@ def _optimum_lines(report: dict) -> list[str]:
     return lines
 
 
+def _replay_step_lines(report: dict) -> list[str]:
+    """A sentence when the re-integration ran at a coarser step than verify.rk4_step_s asked
+    (``checks.verify.replay_step`` bounds a long plan's replay to a fixed number of steps)."""
+    asked = report.get("rk4_step_s")
+    used = max((p.get("rk4_step_s") or 0.0 for p in report["planners"].values()), default=0.0)
+    if asked is None or used <= asked * (1 + 1e-9):
+        return []
+    return ["", f"Re-integration step: {1000 * used:.3g} ms instead of verify.rk4_step_s = {1000 * asked:.3g} ms, "
+                f"so that replaying the {duration_text(report)} plan takes at most "
+                f"{MAX_REPLAY_STEPS:,} RK4 steps per pass."]
+
+
 def markdown(report: dict, figures=()) -> str:
     """The report as a Markdown page: one row per planner, then the violations, then ``figures``
     (file names in the same folder) embedded."""
@@ -222,6 +236,9 @@ def markdown(report: dict, figures=()) -> str:
             f"| {p.get('solver_status', '—')} |"
         )
     lines.append("")
+    if report.get("warnings"):
+        lines += ["**Warnings** (valid input that is probably a slip):", ""]
+        lines += [f"- {w}" for w in report["warnings"]] + [""]
     if report.get("impossible"):
         lines.append("**No plan: the problem is impossible.**")
         lines.append("")
@@ -275,6 +292,7 @@ def markdown(report: dict, figures=()) -> str:
         "from the start without feedback; an arm ending near upright drifts for any plan, so it is "
         "reported, not gated. The feasibility gate is the per-interval re-integration defect."
     )
+    lines += _replay_step_lines(report)
     return "\n".join(lines) + "\n"
 
 

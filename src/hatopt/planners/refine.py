@@ -21,7 +21,7 @@ import numpy as np
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
 from hatopt.trajectory import Trajectory
-from hatopt.checks.verify import worst_interval_gaps
+from hatopt.checks.verify import replay_step, worst_interval_gaps
 
 @dataclass
 class Refinement:
@@ -66,10 +66,11 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
         else:
             result = transcribe_and_solve(round_task, guess, on_iteration, fractions, path_constraint, scales)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
-        estimate = worst_interval_gaps(model, result.trajectory, task.problem.verify.rk4_step_s)
+        estimate = worst_interval_gaps(model, result.trajectory,
+                                       replay_step(result.trajectory.duration, task.problem.verify.rk4_step_s))
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
                         "solver_status": result.status, "iterations": result.iterations})
-        too_large = estimate > tolerance
+        too_large = ~(estimate <= tolerance)  # a diverged (NaN) estimate is too large too
         if not too_large.any():
             return Refinement(result, fractions, estimate, True, history)
         stopped = ("the optimiser failed on this mesh" if not result.success

@@ -40,6 +40,7 @@ BASE_BYTES = 3e8  # the process before any NLP: Python, CasADi, Pinocchio
 RK4_S_PER_STEP = 2.5e-5
 COAL_S_PER_DISTANCE = 5e-6
 MIN_RK4_STEPS = 32  # per interval, as checks.verify
+MAX_REPLAY_STEPS = 100_000  # RK4 steps per pass over a plan (~2.5 s of Python); checks.verify.replay_step uses it
 CLEARANCE_RATE_HZ = 1000.0  # as checks.verify
 MAX_SECONDS = 300.0  # five minutes: the shipped hat problems estimate 48-71 s (the hollow hat, the descent, 100-150 intervals)
 MAX_BYTES = 4 * 2**30
@@ -99,7 +100,7 @@ def estimate(problem) -> Estimate:
         clearance_rows = bodies * sum(per_pair) * (intervals + 1)
     # defects (q, v) at every point, limits on the interpolants (q, v, tau: Bernstein coefficients)
     constraints = 2 * n * (nodes - 1) + 3 * n * (nodes + intervals) + clearance_rows
-    step = problem.verify.rk4_step_s
+    step = max(problem.verify.rk4_step_s, duration / MAX_REPLAY_STEPS)  # as checks.verify.replay_step
     per_interval = max(MIN_RK4_STEPS, math.ceil(duration / intervals / step))
     rk4_steps = 2 * (intervals * per_interval + math.ceil(duration / step))
     dense = 2 * intervals * problem.verify.samples_per_interval

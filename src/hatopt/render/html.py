@@ -112,6 +112,9 @@ def meshcat_js() -> str:
     return (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
 
 
+MAX_FRAMES = 1500  # per plan: a 3 s plan keeps 50 frames a second, a 1500 s one gets 1 (not 75 000 frames)
+
+
 def write_html(scene: RobotScene, plans: Mapping[str, object], path, fps: float = 50.0,
                max_triangles: int | None = None, title: str | None = None,
                titles: Mapping[str, str] | None = None, notes: Mapping[str, str] | None = None) -> HtmlFile:
@@ -138,6 +141,8 @@ def write_html(scene: RobotScene, plans: Mapping[str, object], path, fps: float 
     vis["/Axes"].set_property("visible", False)
     vis["/Grid"].set_property("visible", False)  # meshcat's 20 m grid; a floor disc instead, for standing robots
 
+    longest = max(float(plans[name].duration) for name in names)
+    fps = min(float(fps), (MAX_FRAMES - 1) / max(longest, 1e-9))  # a long plan: fewer frames a second
     sampled = {}
     for name in names:
         duration = float(plans[name].duration)

@@ -27,6 +27,7 @@ from hatopt.outputs.plots.style import planner_colors, plt, save_png, title
 GIF_DPI = 72
 GIF_FPS = 25
 GIF_HOLD_S = 0.6  # the final pose is held this long before the GIF loops
+GIF_MAX_FRAMES = 250  # 10 s at GIF_FPS; a longer motion is shown sped up (the label says how much)
 N_SNAPSHOTS = 8
 HAT_COLOR = "#8c564b"
 OBSTACLE_FACE, OBSTACLE_EDGE = "#f3d9b1", "#a07850"
@@ -305,9 +306,10 @@ def animate(problem, model, path: Path, trajectories: dict, fps: int = GIF_FPS, 
                              dpi=dpi)
     axes = axes[0]
     duration = max(t.duration for t in trajectories.values())
-    n_motion = int(round(duration * fps)) + 1
+    n_motion = min(int(round(duration * fps)) + 1, GIF_MAX_FRAMES)  # a long plan plays faster than real time
+    speed = max(1.0, duration * fps / max(n_motion - 1, 1))
     n_frames = n_motion + int(round(GIF_HOLD_S * fps))
-    times = np.minimum(np.arange(n_frames) / fps, duration)
+    times = np.minimum(np.arange(n_frames) * speed / fps, duration)
 
     states = []
     for ax, name in zip(axes, names):
@@ -350,7 +352,7 @@ def animate(problem, model, path: Path, trajectories: dict, fps: int = GIF_FPS, 
                 brim.set_data(b[:, 0], b[:, 1])
                 crown.set_xy(c)
                 moving += [crown, brim]
-            label.set_text(f"t = {times[frame]:.2f} s")
+            label.set_text(f"t = {times[frame]:.2f} s" + (f" (×{speed:.3g} speed)" if speed > 1.0 else ""))
             for artist in sorted(moving, key=lambda a: a.get_zorder()):
                 ax.draw_artist(artist)
 
