@@ -172,3 +172,22 @@ def test_cli_backend_option_solves_with_fatrop(tmp_path):
     entry = report["planners"]["collocation"]
     assert entry["solver_backend"] == "fatrop" and entry["solver_status"] == "SOLVER_RET_SUCCESS"
     assert entry["feasible"]
+
+
+def test_the_iteration_callback_gets_the_iterates_objective_and_violation():
+    """A three-argument callback gets (k, objective, largest violation); the last iterate's are the
+    solution's, the violation measured here from the constraint values and bounds independently."""
+    nlp = _nlp(False)
+    seen = []
+    solution = solve_nlp(nlp, "ipopt", 200, {}, lambda k, objective, violation: seen.append((k, objective, violation)))
+    assert solution.success and [k for k, _, _ in seen] == list(range(1, len(seen) + 1))
+    assert seen[-1][1] == pytest.approx(solution.objective, rel=1e-12)
+    g, lbg, ubg = nlp.constraints()
+    g_value = np.array(ca.Function("g", [nlp.variables(), nlp.parameters()], [g])(
+        solution.x, nlp.parameter_values())).ravel()
+    worst = max(np.max(np.maximum(np.asarray(lbg, float) - g_value, g_value - np.asarray(ubg, float))),
+                np.max(np.maximum(np.asarray(nlp.lbx) - solution.x, solution.x - np.asarray(nlp.ubx))), 0.0)
+    assert seen[-1][2] == pytest.approx(worst, abs=1e-12) and worst < 1e-6
+    counted = []
+    solve_nlp(nlp, "ipopt", 200, {}, counted.append)  # a one-argument callback still gets k alone
+    assert counted == [k for k, _, _ in seen]

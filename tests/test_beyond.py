@@ -132,6 +132,24 @@ def test_pareto_sweep_from_the_minimum_time(tmp_path):
     assert durations[0] > data["minimum_time_s"] and durations[-1] == pytest.approx(2.5 * data["minimum_time_s"])
     assert efforts[0] > efforts[-1]  # more time, less effort
     assert (tmp_path / "tutorial_bare_arm" / "pareto.png").stat().st_size > 10_000
+    # the baseline at each duration: the quintic to the goal, its effort and velocity peak by hand
+    from hatopt.trajectory import QuinticTrajectory
+
+    task = resolve(load_problem(HAT))
+    goal, _ = precheck(task)
+    v_max = np.asarray(task.model.velocityLimit)
+    for point in data["points"]:
+        T = point["duration_s"]
+        quintic = QuinticTrajectory(task.model, task.q_start, goal.q, T)
+        t = np.linspace(0.0, T, 4001)
+        effort = np.trapezoid(np.sum(quintic.sample(t)["tau"] ** 2, axis=1), t)
+        assert point["baseline_effort"] == pytest.approx(effort, rel=1e-4)
+        too_fast = np.abs(1.875 * (goal.q - task.q_start) / T) > v_max  # the quintic's peak velocity, 15/8 dq/T
+        assert point["baseline_feasible"] == (not too_fast.any()), point
+        if too_fast.any():  # the reason names the joint that is too fast
+            assert point["baseline_reason"].startswith(f"velocity joint {np.argmax(too_fast) + 1} exceeds"), point
+        assert bool(point["reason"]) == (not point["feasible"])  # a reason exactly where the point is infeasible
+    assert any(not p["baseline_feasible"] for p in data["points"])  # just above T* the quintic is too fast
 
 
 def test_an_exhausted_refinement_budget_is_said_in_words(tmp_path):

@@ -82,7 +82,8 @@ def test_ctrl_c_during_a_solve_exits_130_and_writes_nothing(tmp_path):
                                          drop=("HATOPT_PROGRESS_LINES",))
     stderr = "\n".join(lines)
     assert code == 130, stderr
-    progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r_head: (building the NLP|Ipopt iteration \d+)$")
+    progress = re.compile(r"^\d\d:\d\d:\d\d hat_3r_head: (building the NLP|Ipopt iteration \d+"
+                          r"(: scaled objective \S+, constraint violation \S+)?)$")
     assert progress.match(lines[0]) and progress.match(lines[-2]), stderr  # stages, then iterations
     others = [line for line in lines if not progress.match(line)]
     assert len(others) == 1 and others[0].startswith("interrupted: "), stderr  # one line, no traceback

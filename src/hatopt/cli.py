@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import sys
 import time
@@ -112,11 +113,17 @@ class _Progress:
         """A stage before the solver has accepted its options (see the class)."""
         self.stage(text, hold=self.last == 0)
 
-    def iteration(self, k: int) -> None:
+    def iteration(self, k: int, objective: float | None = None, violation: float | None = None) -> None:
+        """Solver iteration ``k``, with the iterate's (scaled) objective and largest constraint
+        violation when the solver gives them."""
         if k <= self.last:  # the count starts again: the next mesh refinement round
             self.round += 1
         self.last = k
-        self.stage(f"{self.label} iteration {k}" + (f" (mesh round {self.round})" if self.round > 1 else ""))
+        figures = ""
+        if objective is not None and violation is not None and math.isfinite(violation):
+            figures = f": scaled objective {objective:.4g}, constraint violation {violation:.1e}"
+        self.stage(f"{self.label} iteration {k}" + (f" (mesh round {self.round})" if self.round > 1 else "")
+                   + figures)
 
 
 def _warning(text: str) -> None:
@@ -495,12 +502,17 @@ def pareto(file, out_dir, points, factor, workers, scheduler, budget):
         _error(f"cannot write {folder}/: {exc.strerror or exc}; its earlier pareto.* files are unchanged")
         sys.exit(EXIT_BAD_INPUT)
     table = Table(title=f"{problem.name}: T* = {data['minimum_time_s']:.3f} s")
-    for column in ("duration s", "effort N²m²s", "feasible", "iter"):
+    for column in ("duration s", "optimum N²m²s", "feasible", "iter", "baseline N²m²s", "feasible"):
         table.add_column(column, justify="right")
     for row in data["points"]:
         table.add_row(f"{row['duration_s']:.3f}", f"{row['effort']:.4g}", "yes" if row["feasible"] else "no",
-                      str(row["iterations"]))
+                      str(row["iterations"]), f"{row['baseline_effort']:.4g}",
+                      "yes" if row["baseline_feasible"] else "no")
     out.print(table)
+    for row in data["points"]:  # why a point is not feasible, in words
+        for planner, key in (("optimum", "reason"), ("baseline", "baseline_reason")):
+            if row[key]:
+                err.print(f"  {row['duration_s']:.3f} s, {planner}: {row[key]}", soft_wrap=True)
     out.print(f"wrote {len(files)} files to {folder}/")
 
 

@@ -2,7 +2,9 @@
 
 First the minimum time T* (the problem with ``duration_s: free``), then the problem's own
 fixed-duration objective (effort, plus its regularisers) at durations from T* to
-``factor`` × T*, each solved and verified as ``hatopt solve`` would. Writes ``pareto.json``, ``pareto.csv`` and ``pareto.png``.
+``factor`` × T*, each solved and verified as ``hatopt solve`` would, with the baseline (IK +
+quintic) at the same durations; a point that is not feasible says why (its first violation).
+Writes ``pareto.json``, ``pareto.csv`` and ``pareto.png``.
 """
 
 from __future__ import annotations
@@ -41,12 +43,28 @@ def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAUL
         rows = []
         for i, duration in enumerate(durations):
             fixed = free.with_problem(problem.model_copy(update={"duration_s": duration}))
-            run = plan(fixed, goal, judge_baseline=False)  # warm-started from the baseline, as `hatopt solve`
-            rows.append({"duration_s": duration, "effort": run.verdict.effort, "feasible": run.verdict.feasible,
-                         "iterations": run.result.iterations, "solver_status": run.result.status})
+            run = plan(fixed, goal)  # warm-started from the baseline, both judged, as `hatopt solve`
+            rows.append(_row(duration, run.verdict.effort, run.verdict.feasible, run.verdict.violations,
+                             run.result.iterations, run.result.status, run.baseline_verdict))
             if on_point is not None:
                 on_point(i + 1, points)
     return {"problem": problem.name, "minimum_time_s": t_star, "factor": factor, "points": rows}
+
+
+def _reason(feasible: bool, violations) -> str:
+    """Why a point is not feasible: its first violation (the solver's status comes first when it
+    failed), or "" for a feasible one."""
+    return "" if feasible else (violations[0] if violations else "not feasible")
+
+
+def _row(duration, effort, feasible, violations, iterations, status, baseline) -> dict:
+    """One point of the sweep: the optimum at ``duration`` and the baseline (a Verdict, or its
+    report.json entry) at the same duration."""
+    b = baseline if isinstance(baseline, dict) else {"effort": baseline.effort, "feasible": baseline.feasible,
+                                                     "violations": baseline.violations}
+    return {"duration_s": duration, "effort": effort, "feasible": feasible, "reason": _reason(feasible, violations),
+            "iterations": iterations, "solver_status": status, "baseline_effort": b["effort"],
+            "baseline_feasible": b["feasible"], "baseline_reason": _reason(b["feasible"], b["violations"])}
 
 
 def _on_cluster(problem: Problem, durations: list[float], client, on_point) -> list[dict]:
@@ -64,12 +82,17 @@ def _on_cluster(problem: Problem, durations: list[float], client, on_point) -> l
         i, record = futures[future], future.result()[0]
         if record["status"] != "ok":
             raise RuntimeError(f"the solve at {durations[i]:.3f} s ended {record['status']}: {record['error']}")
-        entry = record["report"]["planners"]["collocation"]
-        rows[i] = {"duration_s": durations[i], "effort": entry["effort"], "feasible": entry["feasible"],
-                   "iterations": entry["iterations"], "solver_status": entry["solver_status"]}
+        entry, baseline = record["report"]["planners"]["collocation"], record["report"]["planners"]["baseline"]
+        rows[i] = _row(durations[i], entry["effort"], entry["feasible"], entry["violations"], entry["iterations"],
+                       entry["solver_status"], baseline)
         if on_point is not None:
             on_point(done, len(variants))
     return rows
+
+
+def _csv_field(text: str) -> str:
+    """A CSV field: quoted, inner quotes doubled (reasons contain commas)."""
+    return '"' + text.replace('"', '""') + '"' if text else ""
 
 
 PARETO_FILES = ("pareto.json", "pareto.csv", "pareto.png")
@@ -81,8 +104,10 @@ def write_sweep(folder: Path, data: dict) -> list[Path]:
     from hatopt.outputs.publish import staged
 
     folder = Path(folder)
-    lines = ["duration_s,effort,feasible,iterations"] + [
-        f"{r['duration_s']:.6g},{r['effort']:.8g},{int(r['feasible'])},{r['iterations']}" for r in data["points"]]
+    lines = ["duration_s,effort,feasible,iterations,baseline_effort,baseline_feasible,reason,baseline_reason"] + [
+        f"{r['duration_s']:.6g},{r['effort']:.8g},{int(r['feasible'])},{r['iterations']},{r['baseline_effort']:.8g},"
+        f"{int(r['baseline_feasible'])},{_csv_field(r['reason'])},{_csv_field(r['baseline_reason'])}"
+        for r in data["points"]]
     with staged(folder, owned=lambda name: name in PARETO_FILES) as staging:
         write_text(staging / "pareto.json", json.dumps(data, indent=2) + "\n")
         write_text(staging / "pareto.csv", "\n".join(lines) + "\n")

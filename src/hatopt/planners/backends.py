@@ -17,6 +17,7 @@ problem builds the derivatives, or loads compiled code, once.
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import re
 import signal
@@ -215,8 +216,13 @@ class _IterationCounter(ca.Callback):
         self._nx, self._ng, self._np, self.target, self._count, self.error = nx, ng, np_, None, 0, None
         self.construct("iteration_counter", {})
 
-    def start(self, target) -> None:
+    def start(self, target, bounds=None) -> None:
+        """Forward this solve's iterations to ``target``: ``target(k)``, or, when it takes three
+        arguments, ``target(k, objective, violation)`` with the iterate's objective and largest
+        constraint violation (from ``bounds`` = (lbx, ubx, lbg, ubg); NaN without them)."""
         self.target, self._count, self.error = target, 0, None
+        self._bounds = None if bounds is None else [np.asarray(b, float).ravel() for b in bounds]
+        self._detailed = target is not None and _takes_three(target)
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -241,12 +247,38 @@ class _IterationCounter(ca.Callback):
             return [1]
         try:
             self._count += 1
-            if self.target is not None:
+            if self.target is not None and self._detailed:
+                self.target(self._count, float(arg[ca.nlpsol_out().index("f")]), self._violation(arg))
+            elif self.target is not None:
                 self.target(self._count)
         except BaseException as error:  # noqa: BLE001 - Ctrl-C above all: stop now, raise after the solve
             self.error = error
             return [1]
         return [0]
+
+
+    def _violation(self, arg) -> float:
+        """The iterate's largest bound or constraint violation (the primal infeasibility)."""
+        if self._bounds is None:
+            return float("nan")
+        names = ca.nlpsol_out()
+        lbx, ubx, lbg, ubg = self._bounds
+        x = np.asarray(arg[names.index("x")], float).ravel()
+        g = np.asarray(arg[names.index("g")], float).ravel()
+        worst = 0.0
+        for value, lower, upper in ((x, lbx, ubx), (g, lbg, ubg)):
+            if value.size:
+                worst = max(worst, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
+        return worst
+
+
+def _takes_three(target) -> bool:
+    """Whether ``target`` accepts (k, objective, violation), not only k."""
+    try:
+        inspect.signature(target).bind(1, 0.0, 0.0)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 @contextlib.contextmanager
@@ -351,7 +383,7 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()
-    counter.start(on_iteration)
+    counter.start(on_iteration, (nlp.lbx, nlp.ubx, lbg, ubg))
     try:
         with _option_errors(backend.name), _ctrl_c_stops_the_solver(counter):  # Fatrop reads options at start
             sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
