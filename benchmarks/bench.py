@@ -41,7 +41,6 @@ which), 2 for bad arguments.
 
 from __future__ import annotations
 
-import argparse
 import datetime as _dt
 import gc
 import json
@@ -795,36 +794,16 @@ def render(results: dict, console=None) -> None:
 # command line
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hatopt bench", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--short", action="store_true",
-                        help=f"quick run (< 60 s): N = {', '.join(map(str, SHORT_INTERVALS))}, "
-                             f"{DEFAULT_REPEATS['short']} solves per case, 1 CLI run")
-    parser.add_argument("--repeats", type=int, default=None, metavar="K",
-                        help=f"solves per case (default {DEFAULT_REPEATS['full']}, "
-                             f"{DEFAULT_REPEATS['short']} with --short)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="PATH",
-                        help=f"where to write the JSON (default {DEFAULT_OUT})")
-    return parser
-
-
 def main(argv=None) -> int:
-    """``hatopt bench [--short] [--repeats K] [--out PATH]``; returns the exit code."""
-    parser = _parser()
+    """``python benchmarks/bench.py [--short] [--repeats K] [--out PATH]``: ``hatopt bench``
+    (its options are the command line's, click like every other command); returns the exit code."""
+    from hatopt.cli import run
+
     try:
-        args = parser.parse_args(argv)
-        repeats = args.repeats if args.repeats is not None else DEFAULT_REPEATS["short" if args.short else "full"]
-        if repeats < 1:
-            parser.error(f"--repeats must be at least 1, got {repeats}")
-    except SystemExit as exc:  # --help (0) and usage errors (2) as return codes
+        run(["bench", *(sys.argv[1:] if argv is None else argv)])
+    except SystemExit as exc:
         return int(exc.code or 0)
-    try:
-        results = run(args.short, repeats, args.out)
-    except FileNotFoundError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    render(results)
-    return 1 if failures(results) else 0
+    return 0
 
 
 if __name__ == "__main__":

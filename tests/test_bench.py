@@ -85,7 +85,7 @@ def test_fit_exponent_recovers_a_power_law():
 
 def test_bad_repeats_is_a_usage_error(tmp_path, capsys):
     assert bench.main(["--repeats", "0", "--out", str(tmp_path / "bench.json")]) == 2
-    assert "--repeats must be at least 1" in capsys.readouterr().err
+    assert "Invalid value for '--repeats': 0 is not in the range x>=1" in capsys.readouterr().err
     assert not (tmp_path / "bench.json").exists()
 
 

@@ -635,21 +635,37 @@ def eom(seed, states):
     click.echo(report(seed=seed, n_states=states))
 
 
-@main.command(context_settings={"ignore_unknown_options": True, "help_option_names": []})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def bench(args):
-    """Benchmark build/solve times (--short, --repeats K, --out PATH; see benchmarks/)."""
+def _bench_module():
+    """benchmarks/bench.py: beside the library in the project's checkout, not in the package."""
     try:
-        from benchmarks.bench import main as bench_main
-    except ImportError:  # the benchmark lives beside the library, in the project's checkout
+        from benchmarks import bench as module
+    except ImportError:
         if not (Path.cwd() / "benchmarks" / "bench.py").is_file():
-            err.print("error: hatopt bench runs from the project's checkout (its benchmarks/ folder); "
-                      "cd there first", soft_wrap=True)
+            _error("hatopt bench runs from the project's checkout (its benchmarks/ folder); cd there first")
             sys.exit(EXIT_BAD_INPUT)
         sys.path.insert(0, str(Path.cwd()))
-        from benchmarks.bench import main as bench_main
+        from benchmarks import bench as module
+    return module
 
-    sys.exit(bench_main(list(args)))
+
+@main.command()
+@click.option("--short", is_flag=True, help="Quick run (< 60 s): the small meshes, fewer solves per case, 1 CLI run.")
+@click.option("--repeats", default=None, type=click.IntRange(min=1), metavar="K",
+              help="Solves per case (default 5, 2 with --short); medians are reported.")
+@click.option("--out", "out_path", default="results/bench.json", show_default=True, type=click.Path(dir_okay=False),
+              help="Where to write the JSON.")
+def bench(short, repeats, out_path):
+    """Benchmark build and solve times of every path against the reference transcription
+    (ratios measured in one run); writes OUT and prints the tables (see benchmarks/bench.py)."""
+    module = _bench_module()
+    repeats = repeats if repeats is not None else module.DEFAULT_REPEATS["short" if short else "full"]
+    try:
+        results = module.run(short, repeats, Path(out_path))
+    except FileNotFoundError as exc:
+        _error(str(exc))
+        sys.exit(EXIT_BAD_INPUT)
+    module.render(results)
+    sys.exit(1 if module.failures(results) else 0)
 
 
 if __name__ == "__main__":
