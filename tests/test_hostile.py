@@ -235,6 +235,7 @@ BUDGET_CASES = {
     "intervals": ("intervals: 50", "intervals: 5000", "transcription.intervals: the problem is too large"),
     "radau": ("method: hermite-simpson\n  intervals: 50", "method: radau\n  degree: 9\n  intervals: 1000",
               "transcription.intervals: the problem is too large"),
+    # with obstacles: coal's clearance checks at 1 kHz over 10 000 s (the RK4 replay alone is bounded)
     "duration": ("duration_s: 2.0 ", "duration_s: 10000.0 ", "duration_s: the problem is too large"),
     "rk4_step": ("solver:\n", "verify: {rk4_step_s: 1.0e-9}\nsolver:\n", "verify.rk4_step_s: the problem is too large"),
     "refinement": ("solver:\n", "refine: {tolerance: 1.0e-300, max_intervals: 5000}\nsolver:\n",
@@ -246,7 +247,7 @@ BUDGET_CASES = {
 def test_a_problem_beyond_the_budget_is_refused_before_any_work(capsys, tmp_path, case):
     old, new, fragment = BUDGET_CASES[case]
     path = tmp_path / "big.yaml"
-    text = HAT.read_text()
+    text = (HEAD if case == "duration" else HAT).read_text()
     assert old in text
     path.write_text(text.replace(old, new, 1))
     code, lines, _ = hatopt(capsys, "validate", path)

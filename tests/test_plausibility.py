@@ -14,7 +14,7 @@ from hatopt.checks import verify as verify_module
 from hatopt.checks.diagnose import precheck
 from hatopt.checks.verify import replay_step, verify
 from hatopt.planners.baseline import plan_baseline
-from hatopt.problem import load_problem
+from hatopt.problem import Verify, load_problem
 from hatopt.problem.budget import MAX_REPLAY_STEPS
 from hatopt.problem.plausibility import duration_hint, unit_hints
 from hatopt.task import resolve
@@ -101,8 +101,10 @@ def test_the_hint_reaches_the_console_and_the_report_of_an_impossible_problem(tm
 
 
 def test_the_replay_of_a_long_plan_takes_a_bounded_number_of_steps(monkeypatch):
-    assert replay_step(3.0, 1e-3) == 1e-3 and replay_step(100.0, 1e-3) == 1e-3 \
-        and replay_step(1500.0, 1e-3) == pytest.approx(1500.0 / MAX_REPLAY_STEPS)
+    default, asked = Verify(), Verify(rk4_step_s=1e-3)
+    assert replay_step(3.0, default) == 1e-3 and replay_step(100.0, default) == 1e-3
+    assert replay_step(1500.0, default) == pytest.approx(1500.0 / MAX_REPLAY_STEPS)
+    assert replay_step(1500.0, asked) == 1e-3  # a step the file asks for is kept (the budget judges its cost)
     task = resolve(_bare(duration_s=1500.0))
     baseline = plan_baseline(task)
     calls = {"aba": 0}
@@ -128,7 +130,7 @@ def test_a_raised_replay_step_keeps_the_gates_verdict(monkeypatch):
     monkeypatch.setattr(verify_module, "MAX_REPLAY_STEPS", 40_000)  # a 100 s plan then gets 2.5 ms, not 1 ms
     task = resolve(_bare(duration_s=100.0))  # 2 s intervals
     trajectory = plan_baseline(task).trajectory
-    step = replay_step(trajectory.duration, task.problem.verify.rk4_step_s)
+    step = replay_step(trajectory.duration, task.problem.verify)
     assert step == pytest.approx(2.5e-3)
     fine = np.maximum(*verify_module.interval_defects(task.model, trajectory, 1e-3))
     raised = np.maximum(*verify_module.interval_defects(task.model, trajectory, step))

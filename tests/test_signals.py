@@ -46,7 +46,7 @@ def test_sigterm_while_the_solver_iterates_exits_143_and_writes_nothing(tmp_path
     path.write_text(HAT.read_text().replace("intervals: 50", "intervals: 200"))
     out = tmp_path / "out"
     code, lines, stdout = _signalled([sys.executable, "-m", "hatopt", "solve", path, "--out", out, "--no-plots"],
-                                     r" iteration 1$", signal.SIGTERM, env={"HATOPT_PROGRESS_LINES": "1"})
+                                     r" iteration 1(:|$)", signal.SIGTERM, env={"HATOPT_PROGRESS_LINES": "1"})
     assert code == 143, lines
     progress = re.compile(r"^\d\d:\d\d:\d\d tutorial_bare_arm: ")
     others = [line for line in lines if not progress.match(line)]

@@ -128,12 +128,15 @@ def worst_interval_gaps(model: pin.Model, trajectory: Trajectory, rk4_step: floa
     return np.maximum(*interval_defects(model, trajectory, rk4_step))
 
 
-def replay_step(duration: float, rk4_step: float) -> float:
-    """The RK4 step actually used: ``verify.rk4_step_s``, raised so that one pass over the plan
-    takes at most :data:`MAX_REPLAY_STEPS` steps. A plan of up to 100 s at 1 ms keeps its step;
-    a 1500 s one is replayed at 15 ms instead of running for minutes after the solve (a plan that
-    long moves slowly; the report says when the step was raised)."""
-    return max(float(rk4_step), float(duration) / MAX_REPLAY_STEPS)
+def replay_step(duration: float, settings) -> float:
+    """The RK4 step actually used: ``verify.rk4_step_s``, raised, when the file does not set it,
+    so that one pass over the plan takes at most :data:`MAX_REPLAY_STEPS` steps. A plan of up to
+    100 s keeps the default 1 ms; a 1500 s one is replayed at 15 ms instead of running for
+    minutes after the solve (a plan that long moves slowly; report.md says when the step was
+    raised). A step the file asks for is kept: its cost is the budget's (``problem.budget``)."""
+    if "rk4_step_s" in settings.model_fields_set:
+        return float(settings.rk4_step_s)
+    return max(float(settings.rk4_step_s), float(duration) / MAX_REPLAY_STEPS)
 
 
 def open_loop(model: pin.Model, trajectory: Trajectory, rk4_step: float):
@@ -292,7 +295,7 @@ def verify(task: Task, trajectory: Trajectory, solver: SolverOutcome | None = No
     if orientation_error > settings.orientation_tol_rad and oriented:
         violations.append(f"final pose: gripper orientation is off by {orientation_error:.3g} rad")
 
-    step = replay_step(trajectory.duration, settings.rk4_step_s)
+    step = replay_step(trajectory.duration, settings)
     gaps_q, gaps_v = interval_defects(model, trajectory, step)
     gaps = np.maximum(gaps_q, gaps_v)
     for first, last in _runs(~(gaps <= settings.defect_tol)):  # a diverged (NaN) gap fails too

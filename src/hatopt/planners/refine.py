@@ -67,7 +67,7 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
             result = transcribe_and_solve(round_task, guess, on_iteration, fractions, path_constraint, scales)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
         estimate = worst_interval_gaps(model, result.trajectory,
-                                       replay_step(result.trajectory.duration, task.problem.verify.rk4_step_s))
+                                       replay_step(result.trajectory.duration, task.problem.verify))
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
                         "solver_status": result.status, "iterations": result.iterations})
         too_large = ~(estimate <= tolerance)  # a diverged (NaN) estimate is too large too

@@ -22,7 +22,7 @@ The default budget (:data:`DEFAULT_BUDGET`) is :data:`MAX_SECONDS` s and :data:`
 bytes (a few minutes, a few GiB: what a solve may take on a small machine); ``--budget F``
 multiplies both. Beyond it the command line refuses the problem (exit 2, nothing written)
 with the estimate and the field to change. The estimate is a guide, within a factor of ~3;
-it is meant to refuse the absurd (``intervals: 5000`` on a 7-joint arm, ``duration_s: 1e9``,
+it is meant to refuse the absurd (``intervals: 5000`` on a 7-joint arm, ``duration_s: 1e5`` with obstacles,
 ``rk4_step_s: 1e-9``), not to predict.
 """
 
@@ -45,6 +45,7 @@ CLEARANCE_RATE_HZ = 1000.0  # as checks.verify
 MAX_SECONDS = 300.0  # five minutes: the shipped hat problems estimate 48-71 s (the hollow hat, the descent, 100-150 intervals)
 MAX_BYTES = 4 * 2**30
 DEFAULT_BUDGET = 1.0
+LONG_DURATION_S = 100.0  # a clearance cost this long a plan incurs is the duration's, not the obstacles'
 
 
 class BudgetError(ValueError):
@@ -100,7 +101,9 @@ def estimate(problem) -> Estimate:
         clearance_rows = bodies * sum(per_pair) * (intervals + 1)
     # defects (q, v) at every point, limits on the interpolants (q, v, tau: Bernstein coefficients)
     constraints = 2 * n * (nodes - 1) + 3 * n * (nodes + intervals) + clearance_rows
-    step = max(problem.verify.rk4_step_s, duration / MAX_REPLAY_STEPS)  # as checks.verify.replay_step
+    step = problem.verify.rk4_step_s  # raised for long plans unless the file sets it, as checks.verify.replay_step
+    if "rk4_step_s" not in problem.verify.model_fields_set:
+        step = max(step, duration / MAX_REPLAY_STEPS)
     per_interval = max(MIN_RK4_STEPS, math.ceil(duration / intervals / step))
     rk4_steps = 2 * (intervals * per_interval + math.ceil(duration / step))
     dense = 2 * intervals * problem.verify.samples_per_interval
@@ -126,8 +129,9 @@ def _culprit(problem, cost: Estimate) -> str:
                 and refine.max_intervals > problem.transcription.intervals:
             return "refine.max_intervals"
         return "transcription.intervals"
-    if clearance_s > rk4_s:
-        return "scene.obstacles"
+    if clearance_s > rk4_s:  # coal at 1 kHz: the pairs times the duration; name the unusual one
+        duration = problem.duration_bounds_s[1] if problem.duration_s == "free" else float(problem.duration_s)
+        return "duration_s" if duration > LONG_DURATION_S else "scene.obstacles"
     small_step = problem.verify.rk4_step_s < 1e-4
     return "verify.rk4_step_s" if small_step else "duration_s"
 
