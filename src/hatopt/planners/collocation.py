@@ -110,6 +110,7 @@ class CollocationResult:
     scales: dict = field(default_factory=dict)  # the cost terms' normalisers (see Transcription._objective)
     terms: dict = field(default_factory=dict)  # per cost term at the plan: value, weight, scale, share (term_values)
     clearance_rows: dict | None = None  # lazy clearance: rows imposed, rows in all, solves (planners.lazy)
+    limit_rows: dict | None = None  # lazy between-node limits: intervals imposed, in all, solves (planners.lazy_limits)
 
     success = property(lambda self: self.solution.success)
     status = property(lambda self: self.solution.status)
@@ -155,6 +156,14 @@ class _Block:
         return self.expr.numel()
 
 
+def hull_rows(scheme: Scheme, key: str, degree: int) -> range:
+    """The Bernstein coefficients bounded between the nodes (the others are node values, bounded
+    at the nodes): all but the last (s = 1), and the first too unless it is the torque of a
+    scheme with no dynamics at the interval's start (Radau: tau there is not a node's)."""
+    first = 0 if (key == "tau" and not scheme.dynamic[0]) else 1
+    return range(first, degree)
+
+
 class Transcription:
     """The NLP of one task on one mesh with one scheme: variables, constraints, objective.
 
@@ -164,8 +173,10 @@ class Transcription:
     """
 
     def __init__(self, task: Task, scheme: Scheme, fractions: np.ndarray, warm_start: Trajectory,
-                 path_constraint: PathConstraint | None = None, scales: dict | None = None, layout=LAYOUTS["plain"]):
+                 path_constraint: PathConstraint | None = None, scales: dict | None = None, layout=LAYOUTS["plain"],
+                 limit_mask: dict | None = None):
         self.task, self.problem, self.model, self.scheme = task, task.problem, task.model, scheme
+        self.limit_mask = limit_mask  # {kind: (N,) bool}: intervals whose between-node rows are imposed; None: all
         model = self.model
         self.fractions = np.asarray(fractions, float) / np.sum(fractions)
         n, N, m = model.nv, len(self.fractions), len(scheme.points)
@@ -289,11 +300,15 @@ class Transcription:
             coefs = polys[key]
             degree = len(coefs) - 1
             bernstein = bernstein_from_monomial(degree)
-            first = 0 if (key == "tau" and not self.scheme.dynamic[0]) else 1
-            for j in range(first, degree):  # the last coefficient is the node value at s = 1
+            columns = None if self.limit_mask is None else np.flatnonzero(self.limit_mask[kind])
+            if columns is not None and not columns.size:
+                continue
+            for j in hull_rows(self.scheme, key, degree):
                 point = sum(bernstein[j, p] * coefs[p] for p in range(degree + 1) if bernstein[j, p] != 0)
+                if columns is not None:
+                    point = point[:, columns.tolist()]
                 self.blocks.append(_Block(f"{kind} between nodes", point, np.asarray(lower), np.asarray(upper),
-                                          unit, "interval"))
+                                          unit, "interval", columns))
 
     def _bounds(self):
         n, model = self.n, self.model
@@ -490,6 +505,15 @@ def _product(a: list, b: list) -> list:
     return out
 
 
+def adaptive_barrier(task: Task) -> Task:
+    """The task with Ipopt's adaptive barrier strategy, unless the file chose one."""
+    solver = task.problem.solver
+    if solver.backend != "ipopt" or "mu_strategy" in solver.ipopt:
+        return task
+    ipopt = {**solver.ipopt, "mu_strategy": "adaptive"}
+    return task.with_problem(task.problem.model_copy(update={"solver": solver.model_copy(update={"ipopt": ipopt})}))
+
+
 def transcribe_and_solve(
     task: Task,
     warm_start: Trajectory,
@@ -514,22 +538,36 @@ def transcribe_and_solve(
         allowed = path_constraint.allowed(mesh_node_times(scheme, fractions, 1.0))
         constraint = rows.initial_rows(path_constraint, warm_start.sample(
             mesh_node_times(scheme, fractions, warm_start.duration))["q"].T, allowed)
+    lazy_limits = settings.limits_between_nodes == "lazy"
+    if lazy_limits:  # the between-node rows only where they can bind (planners.lazy_limits)
+        from hatopt.planners import lazy_limits as hull
+
+        knots = np.concatenate([[0.0], np.cumsum(fractions / np.sum(fractions))]) * warm_start.duration
+        mask = hull.initial_mask(task.model, warm_start, knots)
+    else:
+        mask = None
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
     for round_ in range(1, 100):
-        nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout)
+        if round_ > 1:  # re-solves start next to their optimum: Ipopt's adaptive barrier
+            options = getattr(adaptive_barrier(task).problem.solver, backend.name)
+        nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
         spent["build"] += time.perf_counter() - t_build
         sol = solve_nlp(nlp, backend, solver.max_iter, options, on_iteration, solver.compile)
         spent["build"] += sol.build_time_s
         spent["solve"] += sol.solve_time_s
         spent["iterations"] += sol.iterations
         trajectory = nlp.trajectory(sol.x)
-        if not lazy or not sol.success:
+        if not (lazy or lazy_limits) or not sol.success:
             break
         missing = rows.missing_rows(constraint, trajectory.sample(nlp.node_times(trajectory.duration))["q"].T,
-                                    allowed)
-        if not missing.any():
+                                    allowed) if lazy else np.zeros(0, bool)
+        broken = hull.hull_violations(task.model, scheme, trajectory) if lazy_limits else None
+        if not missing.any() and not (lazy_limits and hull.missing(mask, broken)):
             break
-        constraint = rows.with_rows(constraint, missing, round_, allowed)
+        if missing.any():
+            constraint = rows.with_rows(constraint, missing, round_, allowed)
+        if lazy_limits:
+            mask = hull.with_intervals(mask, broken, round_)
         warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
@@ -544,5 +582,6 @@ def transcribe_and_solve(
         clearance_rows=None if constraint is None else {
             "imposed": int(constraint.active.sum()) if constraint.active is not None else len(constraint.names) * nlp.nodes,
             "total": len(constraint.names) * nlp.nodes, "solves": round_},
+        limit_rows=None if not lazy_limits else {**hull.counts(mask, nlp.N), "solves": round_},
         terms=nlp.term_values(sol.x),
     )

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
+from hatopt.planners.collocation import CollocationResult, PathConstraint, adaptive_barrier, transcribe_and_solve
 from hatopt.task import Task
 from hatopt.trajectory import Trajectory
 from hatopt.checks.verify import replay_step, worst_interval_gaps
@@ -35,15 +35,6 @@ class Refinement:
     stopped: str = ""  # why it stopped, in words, when it did not converge
 
 
-def _adaptive_barrier(task: Task) -> Task:
-    """The task with Ipopt's adaptive barrier strategy, unless the file chose one."""
-    solver = task.problem.solver
-    if solver.backend != "ipopt" or "mu_strategy" in solver.ipopt:
-        return task
-    ipopt = {**solver.ipopt, "mu_strategy": "adaptive"}
-    return task.with_problem(task.problem.model_copy(update={"solver": solver.model_copy(update={"ipopt": ipopt})}))
-
-
 def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_rounds: int, max_intervals: int,
                   on_iteration=None, path_constraint: PathConstraint | None = None,
                   first: CollocationResult | None = None) -> Refinement:
@@ -55,7 +46,7 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
     fractions = np.full(n, 1.0 / n)
     history = []
     guess, scales = warm_start, (first.scales if first is not None else None)
-    later_rounds = _adaptive_barrier(task)
+    later_rounds = adaptive_barrier(task)
     for round_ in range(max_rounds + 1):
         # later rounds start next to their optimum: Ipopt's adaptive barrier update takes that
         # start as it is (the monotone one begins at mu_init 0.1 and wanders off it; on

@@ -360,6 +360,10 @@ class Discretisation(Strict):
     method: Literal["hermite-simpson", "trapezoidal", "radau"] = "hermite-simpson"
     degree: Annotated[int, StrictValue(), Field(ge=1, le=9)] = 3  # Radau only: polynomial degree of the states
     intervals: Annotated[int, StrictValue(), Field(ge=2, le=MAX_INTERVALS)] = 50
+    # the limits between the nodes (Bernstein rows): "all" on every interval; "lazy" only where they
+    # can bind, adding the ones the plan breaks (planners.lazy_limits; faster on some problems,
+    # slower on others: docs/reference-transcription.md)
+    limits_between_nodes: Literal["all", "lazy"] = "all"
 
 
 class Objective(Strict):
