@@ -95,7 +95,7 @@ def test_the_stagewise_layout_is_the_same_nlp():
     assert b.objective == pytest.approx(a.objective, rel=1e-7)
     form = stagewise.stage_form()
     sizes = form.structure
-    assert sizes["N"] == 10 and sizes["nx"] == [9] * 11 and sizes["nu"] == [18] * 10 + [0]
+    assert sizes["N"] == 10 and sizes["nx"] == [12] * 11 and sizes["nu"] == [24] * 10 + [0]  # (q, v, a, tau)
     # every constraint row is in exactly one stage: gap-closing rows plus the stages' own rows
     assert sum(sizes["ng"]) + sum(sizes["nx"][1:]) == form.g.shape[0]
     # constraint values come back in block order, so violations are reported as on the plain path

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from conftest import ROOT
@@ -49,8 +50,14 @@ def test_the_numeric_check_flags_exactly_the_intervals_the_nlp_rows_reject(hard)
     blocks = [b for b in nlp.blocks if b.name.endswith(" between nodes")]
     rows = ca.Function("rows", [nlp.variables(), nlp.parameters()], [b.expr for b in blocks])
     rng = np.random.default_rng(3)
-    for trial in range(4):  # the quintic (which breaks the torque limit), then perturbed points
-        x = nlp.initial_guess() * (1 + (0.0 if trial == 0 else 0.3) * rng.standard_normal(nlp.initial_guess().shape))
+    times = nlp.node_times(warm.duration)
+    guess = warm.sample(times)
+    for trial in range(4):  # the quintic (which breaks the torque limit), then perturbed motions
+        scale = 0.0 if trial == 0 else 0.3
+        q, v, a = (guess[key] * (1 + scale * rng.standard_normal(guess[key].shape)) for key in ("q", "v", "a"))
+        data = task.model.createData()
+        tau = np.array([pin.rnea(task.model, data, *state) for state in zip(q, v, a)])  # the motion's torques
+        x = nlp.arrange(np.vstack([q.T, v.T, a.T, tau.T]), warm.duration)
         values = rows(x, nlp.parameter_values())
         expected = {kind: np.zeros(20, bool) for kind in lazy_limits.KINDS}
         for block, value in zip(blocks, values):

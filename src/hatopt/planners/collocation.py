@@ -190,15 +190,18 @@ class Transcription:
         layout.declare(self)
         self.H = ca.repmat(ca.DM(self.fractions).T, n, 1) * ca.repmat(self.T_row, n, 1)  # one column each
         local = layout.local_values(self)
-        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
-        self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
+        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n), slice(3 * n, 4 * n))
+        self.q, self.v, self.a, self.local_tau = ([w[r, :] for w in local] for r in rows)
         self.Q, self.V, self.A = self.W[:n, :], self.W[n : 2 * n, :], self.W[2 * n : 3 * n, :]
-        rnea = self.sym.rnea()
-        self.tau = rnea.map(self.nodes)(self.Q, self.V, self.A)  # at every node
-        self.local_tau = [self.tau[:, sl] for sl in self.local]
-        self.local_tau[-1] = layout.right_knot_torque(self, rnea)
+        # The torques are variables, tied to the motion by inverse dynamics at every node: the
+        # objective's Hessian is then a constant on them and the RNEA's curvature stays per node
+        # (substituting tau = RNEA(q, v, a) into the exact effort integral coupled the nodes of an
+        # interval and made the Hessian 3.5x dearer: docs/reference-transcription.md)
+        self.tau = self.W[3 * n : 4 * n, :]
         self.polys = local_polynomials(scheme, self.q, self.v, self.a, self.local_tau, self.H)  # between nodes
         self.blocks: list[_Block] = list(layout.linking_blocks(self))
+        self.blocks.append(_Block("inverse dynamics", self.tau - self.sym.rnea().map(self.nodes)(self.Q, self.V, self.A),
+                                  np.zeros(n), np.zeros(n), "N·m", "node"))
         self._dynamics_blocks()
         self._limit_blocks()
         pose = pose_error(self.sym, task.goal.frame, self.Q[:, -1], self.P["goal position"],
@@ -313,16 +316,16 @@ class Transcription:
     def _bounds(self):
         n, model = self.n, self.model
         v_max = np.asarray(model.velocityLimit, float)
-        lbx = np.empty((3 * n, self.nodes))
-        ubx = np.empty((3 * n, self.nodes))
+        lbx = np.empty((4 * n, self.nodes))
+        ubx = np.empty((4 * n, self.nodes))
         lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
         lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
-        lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf
+        lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf  # accelerations; torques are bounded by the torque rows
         lbx[:n, 0] = ubx[:n, 0] = self.task.q_start
         lbx[n : 2 * n, 0] = ubx[n : 2 * n, 0] = 0.0  # start at rest
-        lbx[n:, -1] = ubx[n:, -1] = 0.0  # end at rest: v = a = 0
+        lbx[n : 3 * n, -1] = ubx[n : 3 * n, -1] = 0.0  # end at rest: v = a = 0
         if not self.scheme.dynamic[0]:
-            lbx[2 * n :, 0] = ubx[2 * n :, 0] = 0.0  # no acceleration lives at t = 0 in this scheme
+            lbx[2 * n : 3 * n, 0] = ubx[2 * n : 3 * n, 0] = 0.0  # no acceleration lives at t = 0 in this scheme
         low, high = self.task.duration.bounds_s if self.free_time else (0.0, 0.0)
         self.lbx, self.ubx = self.arrange(lbx, low, -np.inf), self.arrange(ubx, high, np.inf)
         self.node_lbx, self.node_ubx = lbx, ubx
@@ -337,8 +340,11 @@ class Transcription:
 
     def _warm_start(self, warm_start: Trajectory):
         guess = warm_start.sample(self.node_times(warm_start.duration))
-        nodes = np.clip(np.vstack([guess["q"].T, guess["v"].T, guess["a"].T]), self.node_lbx, self.node_ubx)
-        self.x0 = self.arrange(nodes, warm_start.duration)
+        motion = np.clip(np.vstack([guess["q"].T, guess["v"].T, guess["a"].T]), self.node_lbx[: 3 * self.n],
+                         self.node_ubx[: 3 * self.n])
+        n = self.n
+        tau = np.array(self.sym.rnea().map(self.nodes)(motion[:n], motion[n : 2 * n], motion[2 * n :]))
+        self.x0 = self.arrange(np.vstack([motion, tau]), warm_start.duration)
 
     def variables(self):
         """The decision variables as one vector, in the layout's order."""
@@ -481,8 +487,8 @@ class Transcription:
         n = self.n
         W, T = ca.Function("nodes", [self.vector, self.parameters()], [self.W, self.T])(x, self.parameter_values())
         W, duration = np.array(W), float(T)
-        Q, V, A = W[:n], W[n : 2 * n], W[2 * n :]
-        tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))
+        Q, V, A = W[:n], W[n : 2 * n], W[2 * n : 3 * n]
+        tau = np.array(self.sym.rnea().map(self.nodes)(Q, V, A))  # the motion's own (= the variables at a solution)
         knots = self.knot_times(duration)
         return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
 

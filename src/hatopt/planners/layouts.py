@@ -3,10 +3,10 @@
 The transcription (``collocation``) writes every constraint and cost term from per-interval
 local values; a layout decides what those local values are made of:
 
-* :class:`Plain` (for Ipopt): q, v, a at every node, knots shared by neighbouring intervals,
+* :class:`Plain` (for Ipopt): q, v, a, tau at every node, knots shared by neighbouring intervals,
   node by node, then the duration T when it is free;
 * :class:`Stagewise` (for Fatrop, which needs an optimal-control structure): stage k holds the
-  state x_k = (q, v, a[, T]) at knot k and the controls u_k = (q, v, a) at interval k's other
+  state x_k = (q, v, a, tau[, T]) at knot k and the controls u_k = (q, v, a, tau) at interval k's other
   local points, its right knot included; the gap-closing constraint x_k+1 - (right knot of
   u_k[, T_k]) = 0 links the stages, and every other constraint and cost term of interval k
   depends on (x_k, u_k) only. Variables and constraints are ordered stage by stage.
@@ -43,26 +43,22 @@ class Plain:
     name = "plain"
 
     def declare(self, tr) -> None:
-        """The decision variables, W = (q; v; a) at every node in time order, and T."""
+        """The decision variables, W = (q; v; a; tau) at every node in time order, and T."""
         n, N = tr.n, tr.N
-        tr.W = ca.SX.sym("w", 3 * n, tr.nodes)
+        tr.W = ca.SX.sym("w", 4 * n, tr.nodes)
         tr.T = ca.SX.sym("T") if tr.free_time else tr.P["duration"]
         tr.T_row = ca.repmat(tr.T, 1, N)
         tr.vector = ca.vertcat(ca.vec(tr.W), tr.T) if tr.free_time else ca.vec(tr.W)
 
     def local_values(self, tr) -> list:
-        """(q; v; a) at every local point of every interval (a list of (3n x N) arrays)."""
+        """(q; v; a; tau) at every local point of every interval (a list of (4n x N) arrays)."""
         return [tr.W[:, sl] for sl in tr.local]
-
-    def right_knot_torque(self, tr, rnea):
-        """The torque at each interval's right knot: the shared knot's."""
-        return tr.local_tau[-1]
 
     def linking_blocks(self, tr) -> list:
         return []
 
     def arrange(self, tr, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
-        """A numeric (3n x nodes) array (and a duration when it is free) as the variable vector."""
+        """A numeric (4n x nodes) array (and a duration when it is free) as the variable vector."""
         x = nodes.ravel("F")
         return np.concatenate([x, [duration]]) if tr.free_time else x
 
@@ -79,8 +75,8 @@ class Stagewise:
 
     def declare(self, tr) -> None:
         n, N, m = tr.n, tr.N, tr.m
-        tr.nx = 3 * n + (1 if tr.free_time else 0)
-        tr.nu = 3 * n * (m - 1)  # controls of stage k: (q, v, a) at its other local points
+        tr.nx = 4 * n + (1 if tr.free_time else 0)
+        tr.nu = 4 * n * (m - 1)  # controls of stage k: (q, v, a, tau) at its other local points
         tr.X = ca.SX.sym("x", tr.nx, N + 1)
         tr.U = ca.SX.sym("u", tr.nu, N)
         tr.T = tr.X[-1, 0] if tr.free_time else tr.P["duration"]
@@ -89,16 +85,12 @@ class Stagewise:
 
     def local_values(self, tr) -> list:
         n, N, m = tr.n, tr.N, tr.m
-        local = [tr.X[: 3 * n, :N]] + [tr.U[3 * n * i : 3 * n * (i + 1), :] for i in range(m - 1)]
-        tr.W = ca.horzcat(*[local[i][:, k] for k in range(N) for i in range(m - 1)], tr.X[: 3 * n, N])
-        return local
-
-    def right_knot_torque(self, tr, rnea):
-        """Interval k's right end is its own copy of knot k+1, so that it stays in stage k."""
-        return rnea.map(tr.N)(tr.q[-1], tr.v[-1], tr.a[-1])
+        local = [tr.X[: 4 * n, :N]] + [tr.U[4 * n * i : 4 * n * (i + 1), :] for i in range(m - 1)]
+        tr.W = ca.horzcat(*[local[i][:, k] for k in range(N) for i in range(m - 1)], tr.X[: 4 * n, N])
+        return local  # interval k's right end is its own copy of knot k+1 (torque included), in stage k
 
     def linking_blocks(self, tr) -> list:
-        right = ca.vertcat(tr.q[-1], tr.v[-1], tr.a[-1])
+        right = ca.vertcat(tr.q[-1], tr.v[-1], tr.a[-1], tr.local_tau[-1])
         if tr.free_time:
             right = ca.vertcat(right, tr.X[-1, :-1])
         zero = np.zeros(tr.nx)
@@ -107,7 +99,8 @@ class Stagewise:
     def arrange(self, tr, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
         """As :meth:`Plain.arrange`; each interval's right knot is also a control (a copy of the next
         state), and ``copies`` replaces the copies' values (bounds: ±inf, since a bound imposed twice
-        makes the constraints linearly dependent, and Fatrop then stalls)."""
+        makes the constraints linearly dependent, and Fatrop then stalls; so do a copy's torque and
+        its own inverse-dynamics row, which is why the copies have none)."""
         parts, m, extra = [], tr.m, ([duration] if tr.free_time else [])
         for k in range(tr.N):
             start = k * (m - 1)

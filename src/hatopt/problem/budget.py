@@ -91,7 +91,7 @@ def estimate(problem) -> Estimate:
     nodes = intervals * _points_per_interval(problem.transcription) + 1
     free = problem.duration_s == "free"
     duration = problem.duration_bounds_s[1] if free else float(problem.duration_s)
-    variables = 3 * n * nodes + int(free)
+    variables = 4 * n * nodes + int(free)  # q, v, a and tau at every node
     pairs = 0
     clearance_rows = 0
     if problem.scene is not None:
@@ -99,8 +99,9 @@ def estimate(problem) -> Estimate:
         pairs = bodies * len(problem.scene.obstacles)
         per_pair = [1 if shape.type == "circle" else 12 for shape in problem.scene.obstacles.values()]
         clearance_rows = bodies * sum(per_pair) * (intervals + 1)
-    # defects (q, v) at every point, limits on the interpolants (q, v, tau: Bernstein coefficients)
-    constraints = 2 * n * (nodes - 1) + 3 * n * (nodes + intervals) + clearance_rows
+    # defects (q, v) at every point, inverse dynamics at every node, limits on the interpolants
+    # (q, v, tau: Bernstein coefficients)
+    constraints = 2 * n * (nodes - 1) + n * nodes + 3 * n * (nodes + intervals) + clearance_rows
     step = problem.verify.rk4_step_s  # raised for long plans unless the file sets it, as checks.verify.replay_step
     if "rk4_step_s" not in problem.verify.model_fields_set:
         step = max(step, duration / MAX_REPLAY_STEPS)
