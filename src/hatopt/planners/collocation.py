@@ -332,7 +332,7 @@ class Transcription:
 
     def knot_times(self, duration: float) -> np.ndarray:
         """Times of the mesh's knots for a given duration."""
-        return np.concatenate([[0.0], np.cumsum(self.fractions)]) * duration
+        return _knots(self.fractions, duration)
 
     def node_times(self, duration: float) -> np.ndarray:
         """Times of every node for a given duration."""
@@ -493,10 +493,18 @@ class Transcription:
         return PolynomialTrajectory.from_nodes(self.scheme, knots, Q, V, A, tau)
 
 
+def _knots(fractions: np.ndarray, duration: float) -> np.ndarray:
+    """Knot times from interval fractions (summing to 1), the last exactly ``duration`` (the
+    cumulative sum of a refined mesh's fractions can end a rounding error off 1)."""
+    knots = np.concatenate([[0.0], np.cumsum(fractions)]) * duration
+    knots[-1] = duration
+    return knots
+
+
 def mesh_node_times(scheme: Scheme, fractions: np.ndarray, duration: float) -> np.ndarray:
     """Times of every node of a mesh (interval ``fractions`` of ``duration``) for ``scheme``."""
     fractions = np.asarray(fractions, float) / np.sum(fractions)
-    knots = np.concatenate([[0.0], np.cumsum(fractions)]) * duration
+    knots = _knots(fractions, duration)
     h = np.diff(knots)
     inner = (knots[:-1, None] + h[:, None] * scheme.points[None, :-1]).ravel()
     return np.concatenate([inner, knots[-1:]])
