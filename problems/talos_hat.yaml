@@ -7,9 +7,9 @@
 # in the reference pose. Joint, velocity and torque limits are the URDF's.
 name: talos_hat
 description: >
-  Talos lifts a hat from its hanging arm to above its head in 3 s: the gripper ends 0.32 m
-  above the head, its y axis pointing straight down (the hat upright on the brim's edge) and
-  its x axis, along the brim, horizontal.
+  Talos lifts a hat from its hanging arm onto its head in 3 s, without touching its own body:
+  the brim level, the crown centred over the head, the gripper at the brim's edge 0.23 m from
+  the crown's axis (its y axis straight down, its x axis along the brim).
 
 robot:
   type: example-robot-data
@@ -19,16 +19,21 @@ robot:
   tip_frame: gripper_left_base_link      # the hat is held here (named "gripper" inside hatopt)
 
 hat:
-  mass_kg: 0.3                           # assumed: a felt hat for a 1.75 m robot
-  com_m: [0.12, -0.05, 0.0]              # assumed: mid-brim along the gripper's x, crown towards -y
-  inertia_kg_m2: [1.0e-3, 3.0e-3, 3.0e-3]  # assumed, about the centre of mass
+  mass_kg: 0.3                           # assumed: a wide-brimmed hat, brim radius 0.23 m
+  com_m: [0.23, -0.04, 0.0]              # on the crown's axis (0.23 m along the brim), 4 cm up (gripper -y)
+  inertia_kg_m2: [4.0e-3, 8.0e-3, 4.0e-3]  # a disc of radius 0.23 m: m r^2 / 4 about the level axes, m r^2 / 2 about the vertical
 
 start:
   q_deg: [14.8, 9.9, 0.0, -30.1, 0.0, 0.0, 5.7]   # Talos's reference pose (example-robot-data q0)
 
+# The hat goes on the head: its crown's axis through the head's centre (x 0.0095, y 0.0 in the
+# reference pose), its brim level, the crown's top (0.1 m above the brim) 5 mm above the head
+# mesh's top (z 1.6926, measured: hatopt.body.survey.head_top), the gripper holding the brim's
+# edge 0.23 m from the axis, reaching from behind-left (yaw -15 deg). Closer grasps put the hand
+# into the head or the capsules around the hand into the torso's (docs/body-collision.md).
 goal:
-  position_m: [0.0, 0.04, 1.73]
-  rpy_deg: [-90, 0, -56]                 # R = Rz(-56) Rx(-90): gripper y = world -z, x horizontal
+  position_m: [-0.2127, 0.0595, 1.5976]
+  rpy_deg: [-90, 0, -15]                 # R = Rz(-15) Rx(-90): gripper y = world -z, x along the brim to the axis
 
 duration_s: 3.0
 

@@ -85,16 +85,25 @@ class Outcome:
 
 
 def path_constraint(task: Task) -> PathConstraint | None:
-    """The task's path constraints for the optimiser, or None without a scene: the clearance rows
-    and, for ``goal.place_on``, the final descent along the crown's axis (``planners.descent``)."""
-    if task.scene is None:
-        return None
-    function, names = clearance_function(task.model, task.scene, task.hat, target=task.place_on)
-    if task.place_on is not None:
-        from hatopt.planners.descent import with_descent
+    """The task's path constraints for the optimiser: the scene's obstacles (planar; for
+    ``goal.place_on`` with the final descent along the crown's axis, ``planners.descent``), or
+    the robot's own body as capsules around its collision meshes (an arm cut out of a humanoid;
+    capsule pairs already overlapping at rest are left out, see body.proxies); None when there
+    is nothing to avoid. Clearance rows are imposed lazily (planners.lazy)."""
+    if task.scene is not None:
+        function, names = clearance_function(task.model, task.scene, task.hat, target=task.place_on)
+        if task.place_on is not None:
+            from hatopt.planners.descent import with_descent
 
-        return with_descent(task, function, names, CLEARANCE_GUARD_M)
-    return PathConstraint(function, names, CLEARANCE_GUARD_M)
+            return with_descent(task, function, names, CLEARANCE_GUARD_M)
+        return PathConstraint(function, names, CLEARANCE_GUARD_M)
+    if task.body_proxies is not None and task.body_proxies.pairs:
+        from hatopt.body.proxies import clearance_function as body_clearance_function
+
+        stage("fitting capsules to the robot's collision meshes")
+        function, names = body_clearance_function(task.body_proxies)
+        return PathConstraint(function, names, CLEARANCE_GUARD_M)
+    return None
 
 
 def baseline_duration(task: Task, goal) -> tuple[float, float | None]:

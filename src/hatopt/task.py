@@ -56,6 +56,16 @@ class Task:
         return body_collision(self.problem.robot.name, self.problem.robot.joints, self.model)
 
     @cached_property
+    def body_proxies(self):
+        """Capsules around :attr:`body`'s pieces, every mesh vertex inside (``body.proxies``), for
+        the optimiser's clearance rows; None for a planar arm."""
+        if self.body is None:
+            return None
+        from hatopt.body.proxies import fit_proxies
+
+        return fit_proxies(self.body)
+
+    @cached_property
     def body_gate(self):
         """The coal mesh gate over :attr:`body`'s pairs (built once per task), or None."""
         if self.body is None:
