@@ -17,6 +17,7 @@ problem builds the derivatives, or loads compiled code, once.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import re
 import signal
@@ -200,6 +201,8 @@ class NlpSolution:
     build_time_s: float
     stats: dict
     compiled: dict | None = None  # see hatopt.compiled.compiled_nlpsol: library, compiled_now, note
+    lam_x: np.ndarray | None = None  # the bounds' multipliers (the solver's variable order)
+    lam_g: np.ndarray | None = None  # the constraints' multipliers, in the solver's constraint order
 
 
 class _IterationCounter(ca.Callback):
@@ -276,6 +279,9 @@ def _ctrl_c_stops_the_solver(counter: _IterationCounter):
             signal.signal(signum, handler)
 
 
+# path rows (clearance) differentiated apart from the rest of the NLP (see _derivatives)
+STRUCTURED = True
+
 # solvers built in this process, by the key of their NLP and options (see solve_nlp)
 _SOLVERS: OrderedDict = OrderedDict()
 MAX_CACHED_SOLVERS = 8
@@ -284,9 +290,53 @@ MAX_CACHED_SOLVERS = 8
 def forget_solvers() -> None:
     """Drop the solvers kept by this process (the next solve builds, or loads, its own)."""
     _SOLVERS.clear()
+    _BASE_DERIVATIVES.clear()
 
 
-def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool):
+# derivatives of the part of an NLP without path rows, by a hash of that part (see _derivatives)
+_BASE_DERIVATIVES: OrderedDict = OrderedDict()
+MAX_CACHED_BASES = 2
+
+
+def _derivatives(x, p, f, g, first_path_row: int) -> dict:
+    """Ipopt's ``jac_g`` and ``hess_lag`` for an NLP whose constraints from ``first_path_row`` on
+    are path rows, each a function of one node's q only (clearance; ``Transcription``).
+
+    CasADi would differentiate the whole NLP at once: the Hessian of the Lagrangian by colouring
+    its ~60-wide bands, which the path rows then widen too (on talos_hat, 13 ms of build per
+    clearance row, 22 s for 1174 rows, on top of 8 s for the rest). Here the rest of the NLP (the
+    dynamics, limits, pose, objective: the same in every lazy round on one mesh) is
+    differentiated once and kept, and the path rows apart, where each row's derivatives involve
+    only its node's q. The sum is the same exact Hessian; only the build is cheaper."""
+    g_base, g_path = g[:first_path_row], g[first_path_row:]
+    base = ca.Function("base", [x, p], [f, g_base])
+    key = hashlib.sha256(base.serialize().encode()).hexdigest()
+    if key in _BASE_DERIVATIVES:
+        _BASE_DERIVATIVES.move_to_end(key)
+        jac_base, hess_base = _BASE_DERIVATIVES[key]
+    else:
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g_base.shape[0])
+        jac_base = ca.Function("jac_base", [x, p], [ca.jacobian(g_base, x)])
+        hessian = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g_base), x)[0])
+        hess_base = ca.Function("hess_base", [x, p, lam_f, lam_g], [hessian])
+        _BASE_DERIVATIVES[key] = (jac_base, hess_base)
+        if len(_BASE_DERIVATIVES) > MAX_CACHED_BASES:
+            _BASE_DERIVATIVES.popitem(last=False)
+    lam_path = ca.SX.sym("lam_path", g_path.shape[0])
+    jac_path = ca.Function("jac_path", [x, p], [ca.jacobian(g_path, x)])
+    hess_path = ca.Function("hess_path", [x, p, lam_path], [ca.triu(ca.hessian(ca.dot(lam_path, g_path), x)[0])])
+    constraints = ca.Function("g", [x, p], [g])
+    X, P = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
+    LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+    jac_g = ca.Function("nlp_jac_g", [X, P], [constraints(X, P), ca.vertcat(jac_base(X, P), jac_path(X, P))],
+                        ["x", "p"], ["g", "jac_g_x"])
+    hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG],
+                           [hess_base(X, P, LF, LG[:first_path_row]) + hess_path(X, P, LG[first_path_row:])],
+                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    return {"jac_g": jac_g, "hess_lag": hess_lag}
+
+
+def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool, first_path_row: int | None = None):
     """The solver of this NLP structure and these options, built once per process.
 
     The NLP's problem data are parameters (see ``Transcription``), so variants of a problem
@@ -306,7 +356,11 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     counter = _IterationCounter(problem["x"].numel(), problem["g"].shape[0], problem["p"].numel())
     options = {**nlp_options, "iteration_callback": counter}
     compiled = None
-    if compile:
+    if first_path_row is not None and not compile and backend == "ipopt" \
+            and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact":
+        options.update(_derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row))
+        solver = ca.nlpsol("hat_placement", backend, problem, options)
+    elif compile:
         solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=nlp_key)
     else:
         solver = ca.nlpsol("hat_placement", backend, problem, options)
@@ -337,9 +391,11 @@ def _option_errors(backend: str):
 
 
 def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iteration=None,
-              compile: bool = False) -> NlpSolution:
+              compile: bool = False, multipliers: tuple | None = None) -> NlpSolution:
     """Solve a :class:`~hatopt.planners.collocation.Transcription` (built in the backend's layout),
-    with its functions compiled to C and cached on disk when ``compile`` is set."""
+    with its functions compiled to C and cached on disk when ``compile`` is set; ``multipliers``
+    ``(lam_x0, lam_g0)``: initial multipliers (a warm start, with the options that tell the
+    solver to use them)."""
     backend = BACKENDS[backend] if isinstance(backend, str) else backend
     t_build = time.perf_counter()
     x = nlp.variables()
@@ -347,14 +403,17 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     nlp_options = {"print_time": False, "record_time": True, **structure, **backend.nlp_options(max_iter, options)}
     problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
     with _option_errors(backend.name):
-        solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile)
+        solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile,
+                                                   getattr(nlp, "first_path_row", None) if STRUCTURED else None)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()
     counter.start(on_iteration)
     try:
         with _option_errors(backend.name), _ctrl_c_stops_the_solver(counter):  # Fatrop reads options at start
-            sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg)
+            initial = {} if multipliers is None else {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
+            sol = solver(x0=nlp.initial_guess(), p=nlp.parameter_values(), lbx=nlp.lbx, ubx=nlp.ubx, lbg=lbg, ubg=ubg,
+                         **initial)
         error = counter.error
     finally:
         counter.start(None)
@@ -378,4 +437,6 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
         build_time_s=build_time,
         stats=stats,
         compiled=compiled,
+        lam_x=np.array(sol["lam_x"]).ravel(),
+        lam_g=np.array(sol["lam_g"]).ravel(),
     )

@@ -195,6 +195,7 @@ class Transcription:
         self.blocks.append(_Block("final pose", pose, np.zeros(pose.shape[0]), np.zeros(pose.shape[0]),
                                   "(m, or sin of the angle error)", "node", np.array([self.nodes - 1])))
         if path_constraint is not None:
+            self.first_path_row = sum(block.size for block in self.blocks)  # path rows come last
             self._path_blocks(path_constraint)
         self._bounds()
         self._warm_start(warm_start)
@@ -429,6 +430,19 @@ class Transcription:
         ubg = np.concatenate([np.repeat(b.upper[:, None], b.expr.shape[1], 1).ravel("F") for b in self.blocks])
         return g, lbg, ubg
 
+    def constraint_keys(self) -> list[tuple]:
+        """One key per entry of :meth:`constraints`, the same for the same constraint in another
+        transcription of the task on the same mesh (a lazy round that imposes more rows): the
+        block's position (path rows: their name) and the entry's row and column numbers."""
+        keys = []
+        for index, block in enumerate(self.blocks):
+            rows, cols = block.expr.shape
+            ident = ("path", block.row_names[0]) if block.name in ("clearance", "descent") and block.row_names \
+                and rows == 1 else ("block", index)
+            columns = block.column_numbers if block.column_numbers is not None else np.arange(cols)
+            keys += [(ident, r, int(columns[c])) for c in range(cols) for r in range(rows)]
+        return keys
+
     def stage_form(self):
         """The stagewise NLP as Fatrop needs it (see ``layouts.Stagewise.stage_form``)."""
         if isinstance(self.layout, Plain):
@@ -490,6 +504,28 @@ def _product(a: list, b: list) -> list:
     return out
 
 
+# Ipopt's options for a lazy round after the first (planners.lazy): it starts from the previous
+# round's optimum and multipliers (the new rows' multipliers zero) with a small barrier, instead
+# of from mu_init 0.1, which walks away from that point and back (measured: docs/body-collision.md)
+LAZY_WARM_START = {
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-6,
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_slack_bound_frac": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+}
+
+
+def carried_multipliers(old: "Transcription", solution: NlpSolution, new: "Transcription") -> tuple:
+    """``(lam_x0, lam_g0)`` for ``new`` from ``old``'s solution: the same variables, and each
+    constraint's multiplier where ``old`` had that constraint (zero for rows added since)."""
+    lam_g = dict(zip(old.constraint_keys(), solution.lam_g))
+    lam_g0 = np.array([lam_g.get(key, 0.0) for key in new.constraint_keys()])
+    return solution.lam_x, lam_g0
+
+
 def transcribe_and_solve(
     task: Task,
     warm_start: Trajectory,
@@ -515,22 +551,28 @@ def transcribe_and_solve(
         constraint = rows.initial_rows(path_constraint, warm_start.sample(
             mesh_node_times(scheme, fractions, warm_start.duration))["q"].T, allowed)
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
+    previous = None  # the last round's NLP and solution, whose multipliers warm-start the next
     for round_ in range(1, 100):
         nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout)
         spent["build"] += time.perf_counter() - t_build
-        sol = solve_nlp(nlp, backend, solver.max_iter, options, on_iteration, solver.compile)
+        multipliers, round_options = None, options
+        if previous is not None and backend.name == "ipopt" and LAZY_WARM_START:
+            multipliers = carried_multipliers(*previous, nlp)
+            round_options = {**LAZY_WARM_START, **options}  # the file's own options win
+        sol = solve_nlp(nlp, backend, solver.max_iter, round_options, on_iteration, solver.compile, multipliers)
         spent["build"] += sol.build_time_s
         spent["solve"] += sol.solve_time_s
         spent["iterations"] += sol.iterations
         trajectory = nlp.trajectory(sol.x)
         if not lazy or not sol.success:
             break
-        missing = rows.missing_rows(constraint, trajectory.sample(nlp.node_times(trajectory.duration))["q"].T,
-                                    allowed)
+        Q = trajectory.sample(nlp.node_times(trajectory.duration))["q"].T
+        missing = rows.missing_rows(constraint, Q, allowed)
         if not missing.any():
             break
-        constraint = rows.with_rows(constraint, missing, round_, allowed)
+        constraint = rows.with_rows(constraint, missing, round_, allowed, Q if rows.REACTIVATE else None)
         warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
+        previous = (nlp, sol)
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6)

@@ -25,6 +25,7 @@ ACTIVATION_M = 0.05  # rows within 5 cm of their bound at the warm start are imp
 NEIGHBOURS = 2  # and the same row at this many nodes either side of each such node
 MAX_ROUNDS = 8  # after this many additions every row is imposed
 VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
+REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan (with_rows)
 
 
 def _dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
@@ -51,11 +52,14 @@ def missing_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray)
     return (values < constraint.lower_per_row[:, None] - VIOLATION_TOL_M) & allowed & ~constraint.active
 
 
-def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None
-              ) -> PathConstraint:
-    """``constraint`` imposing also ``missing`` (and their neighbours, where allowed); every
-    allowed row after MAX_ROUNDS."""
+def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None,
+              Q: np.ndarray | None = None) -> PathConstraint:
+    """``constraint`` imposing also ``missing`` (and their neighbours, where allowed) and, with
+    the configurations ``Q`` of the plan that violated them, every row within ``ACTIVATION_M``
+    of binding there (so that the next round does not cross the body somewhere else nearby);
+    every allowed row after MAX_ROUNDS."""
     allowed = np.ones_like(constraint.active) if allowed is None else allowed
     if round_ >= MAX_ROUNDS:
         return replace(constraint, active=allowed.copy())
-    return replace(constraint, active=constraint.active | (_dilate(missing) & allowed))
+    added = missing if Q is None else missing | (constraint.values(Q) < constraint.lower_per_row[:, None] + ACTIVATION_M)
+    return replace(constraint, active=constraint.active | (_dilate(added) & allowed))

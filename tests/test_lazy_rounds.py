@@ -1,0 +1,105 @@
+"""What makes the lazy clearance rounds cheap (planners/lazy.py, collocation, backends):
+
+* the path rows are differentiated apart from the rest of the NLP, and that rest once per mesh
+  (``backends._derivatives``): the Jacobian and the Hessian of the Lagrangian must be CasADi's own;
+* a round after the first starts from the previous round's multipliers, matched constraint by
+  constraint (``collocation.carried_multipliers``);
+* a round that violated rows also imposes every row near binding at its plan (``lazy.with_rows``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from hatopt.checks.diagnose import precheck
+from hatopt.pipeline import path_constraint
+from hatopt.planners import lazy
+from hatopt.planners.backends import NlpSolution, _derivatives
+from hatopt.planners.baseline import plan_baseline
+from hatopt.planners.collocation import PathConstraint, Transcription, carried_multipliers, mesh_node_times
+from hatopt.planners.multistart import placed
+from hatopt.planners.schemes import make_scheme
+from hatopt.problem import load_problem
+from hatopt.task import resolve
+
+INTERVALS = 8
+
+
+@pytest.fixture(scope="module")
+def head():
+    problem = load_problem(ROOT / "problems" / "hat_3r_head.yaml")
+    problem = problem.model_copy(update={"multistart": None, "refine": None, "transcription": problem.transcription.model_copy(
+        update={"intervals": INTERVALS})})
+    task = resolve(problem)
+    warm = placed(task, plan_baseline(task, precheck(task)).trajectory)
+    constraint = path_constraint(task)
+    scheme = make_scheme(problem.transcription.method, problem.transcription.degree)
+    fractions = np.full(INTERVALS, 1 / INTERVALS)
+    times = mesh_node_times(scheme, fractions, 1.0)
+    first = lazy.initial_rows(constraint, warm.sample(times * warm.duration)["q"].T, constraint.allowed(times))
+    return task, warm, constraint, scheme, fractions, first
+
+
+def _transcription(head, active):
+    task, warm, constraint, scheme, fractions, _ = head
+    return Transcription(task, scheme, fractions, warm, replace(constraint, active=active))
+
+
+def test_the_path_rows_derivatives_are_casadis_own(head):
+    nlp = _transcription(head, head[-1].active)
+    x, p, f = nlp.variables(), nlp.parameters(), nlp.objective
+    g = nlp.constraints()[0]
+    assert nlp.first_path_row < g.shape[0]  # there are path rows, last
+    functions = _derivatives(x, p, f, g, nlp.first_path_row)
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.shape[0])
+    jacobian = ca.Function("J", [x, p], [ca.jacobian(g, x)])
+    hessian = ca.Function("H", [x, p, lam_f, lam_g], [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])])
+    rng = np.random.default_rng(0)
+    x0 = nlp.initial_guess() + 0.01 * rng.standard_normal(x.shape[0])
+    p0, lg = nlp.parameter_values(), rng.standard_normal(g.shape[0])
+    g_value, J = functions["jac_g"](x0, p0)
+    np.testing.assert_allclose(np.asarray(g_value).ravel(), np.asarray(ca.Function("g", [x, p], [g])(x0, p0)).ravel(),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(J.full(), jacobian(x0, p0).full(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(functions["hess_lag"](x0, p0, 0.7, lg).full(), hessian(x0, p0, 0.7, lg).full(),
+                               rtol=1e-9, atol=1e-8)
+
+
+def test_multipliers_carry_over_constraint_by_constraint(head):
+    first = head[-1].active
+    old = _transcription(head, first)
+    grown = first.copy()
+    row, node = np.argwhere(~first)[0]
+    grown[row, node] = True
+    new = _transcription(head, grown)
+    ng_old, ng_new = len(old.constraint_keys()), len(new.constraint_keys())
+    assert ng_new == ng_old + 1
+    lam_g = np.arange(1.0, ng_old + 1)
+    solution = NlpSolution(x=np.zeros(1), g=np.zeros(ng_old), objective=0.0, success=True, status="", iterations=0,
+                           solve_time_s=0.0, build_time_s=0.0, stats={}, lam_x=np.full(3, 2.0), lam_g=lam_g)
+    lam_x0, lam_g0 = carried_multipliers(old, solution, new)
+    assert np.array_equal(lam_x0, solution.lam_x)
+    by_key = dict(zip(new.constraint_keys(), lam_g0))
+    assert [by_key[k] for k in old.constraint_keys()] == list(lam_g)  # every old row keeps its own
+    added = [k for k in new.constraint_keys() if k not in set(old.constraint_keys())]
+    assert len(added) == 1 and by_key[added[0]] == 0.0 and added[0][0] == ("path", head[2].names[row])
+
+
+def test_a_round_that_violates_rows_also_imposes_the_rows_near_binding_at_its_plan():
+    q = ca.SX.sym("q", 1)
+    function = ca.Function("d", [q], [ca.vertcat(q, 1 - q, 10 + q)])
+    constraint = PathConstraint(function, ["a", "b", "c"], 0.0, active=np.zeros((3, 9), bool))
+    Q = np.linspace(-0.01, 0.5, 9)[None, :]  # row a violated at node 0; b near binding nowhere
+    missing = lazy.missing_rows(constraint, Q, np.ones((3, 9), bool))
+    assert missing[0, 0] and missing.sum() == 1
+    plain = lazy.with_rows(constraint, missing, 1).active
+    near = lazy.with_rows(constraint, missing, 1, Q=Q).active
+    assert plain.sum() == lazy.NEIGHBOURS + 1
+    within = Q[0] < lazy.ACTIVATION_M  # row a within the activation distance at these nodes
+    assert near[0].sum() >= within.sum() and not near[2].any()
+    assert (near | plain).sum() == near.sum()
