@@ -285,6 +285,7 @@ STRUCTURED = True
 # solvers built in this process, by the key of their NLP and options (see solve_nlp)
 _SOLVERS: OrderedDict = OrderedDict()
 MAX_CACHED_SOLVERS = 8
+_PATH_ROW_SOLVERS: set = set()  # the keys of those with path rows (at most one kept)
 
 
 def forget_solvers() -> None:
@@ -364,6 +365,11 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
         solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=nlp_key)
     else:
         solver = ca.nlpsol("hat_placement", backend, problem, options)
+    if first_path_row is not None:  # a lazy round's solver is rarely asked for again: keep only the last (memory)
+        for old in [k for k in _SOLVERS if k in _PATH_ROW_SOLVERS]:
+            del _SOLVERS[old]
+        _PATH_ROW_SOLVERS.clear()
+        _PATH_ROW_SOLVERS.add(key)
     _SOLVERS[key] = (solver, counter, compiled)
     if len(_SOLVERS) > MAX_CACHED_SOLVERS:
         _SOLVERS.popitem(last=False)
