@@ -119,14 +119,15 @@ def test_clearance_function_is_below_coals_mesh_distance_at_random_configuration
     capsules of the two bodies <= coal's distance between any two of their meshes."""
     body = fitted.collision
     f, names = clearance_function(fitted)
-    assert f.size1_out(0) == len(names) == len(fitted.pairs) and len(set(names)) == len(names)
+    assert f.size1_out(0) == len(names) == len(fitted.pairs) + 2 * len(fitted.joint_ranges)
+    assert len(set(names)) == len(names)
     body_of = {name: fit for fit in fitted.bodies.values() for name in fit.pieces}
     rng = np.random.default_rng(5)
     geometry = body.geometry.geometryObjects
     request = coal.DistanceRequest()
     gaps, checked = [], 0
     for q in rng.uniform(body.model.lowerPositionLimit, body.model.upperPositionLimit, (12, body.model.nq)):
-        rows = np.asarray(f(q)).ravel()
+        rows = np.asarray(f(q)).ravel()[:len(fitted.pairs)]
         exact = fitted.exact(q)
         assert np.all(rows <= exact + 1e-12)
         gaps += list((exact - rows)[exact > 0.01])
@@ -163,3 +164,38 @@ def test_capsule_pairs_overlapping_at_rest_are_left_out_and_the_rest_are_apart(f
     rest = fitted.exact(fitted.collision.q_ref)
     assert np.all(rest > 0) and np.allclose(rest, fitted.rest_distance)
     assert all(d <= 0 for _, d in fitted.overlapping_at_rest)
+
+
+def test_joint_ranges_keep_the_pairs_the_capsules_leave_uncovered_apart(fitted):
+    """Talos's forearm and wrist sensor (whose capsules overlap at rest) are kept apart by the two
+    wrist joints' box, its elbow pair by the elbow's range: coal on the meshes at random
+    configurations within the ranges (every other joint anywhere) finds them apart; the reference
+    pose is inside every range, and the rows are the ranges' two sides."""
+    body = fitted.collision
+    if body.robot == "talos":
+        assert {"arm_left_6_joint", "arm_left_7_joint", "arm_left_4_joint"} <= {r.name for r in fitted.joint_ranges}
+        assert any("wrist_left_ft_link" in pair for r in fitted.joint_ranges for pair in r.pairs)
+        assert fitted.uncovered == ["arm_left_2_link vs torso_2_link"]  # moving/fixed: the gate's alone
+    lower, upper = body.model.lowerPositionLimit.copy(), body.model.upperPositionLimit.copy()
+    for r in fitted.joint_ranges:
+        assert r.lower <= body.q_ref[r.joint] <= r.upper
+        lower[r.joint], upper[r.joint] = r.lower, r.upper
+    labels = {pair for r in fitted.joint_ranges for pair in r.pairs}
+    pairs = [p for p in body.pairs if p.label in labels]
+    geometry, request = body.geometry.geometryObjects, coal.DistanceRequest()
+    data, geom_data = body.model.createData(), body.geometry.createData()
+    rng = np.random.default_rng(8)
+    closest = np.inf
+    for q in rng.uniform(lower, upper, (150, body.model.nq)):
+        pin.updateGeometryPlacements(body.model, data, body.geometry, geom_data, q)
+        for p in pairs:
+            tfs = [coal.Transform3s(geom_data.oMg[i].rotation, geom_data.oMg[i].translation) for i in (p.first, p.second)]
+            closest = min(closest, coal.distance(geometry[p.first].geometry, tfs[0], geometry[p.second].geometry, tfs[1],
+                                                 request, coal.DistanceResult()))
+    assert closest > 0 or not pairs
+    f, names = clearance_function(fitted)
+    q = body.q_ref.copy()
+    rows = np.asarray(f(q)).ravel()[len(fitted.pairs):]
+    expected = [v for r in fitted.joint_ranges for v in (q[r.joint] - r.lower, r.upper - q[r.joint])]
+    np.testing.assert_allclose(rows, expected)
+    assert all(n.startswith("range:") for n in names[len(fitted.pairs):])

@@ -33,8 +33,8 @@ import numpy as np
 import pinocchio as pin
 
 from hatopt.model.symbolic import SymbolicModel
-from hatopt.body.capsules import Capsule, capsule_distance, contains, fit_capsule, smooth_distance
-from hatopt.body.collision import BodyCollision
+from hatopt.body.capsules import Capsule, capsule_distance, contains, fit_capsule, segment_distance, smooth_distance
+from hatopt.body.collision import REVOLUTE_JOINTS, BodyCollision, _set_pairs
 from hatopt.body.meshes import enclosing_points, hull_of, is_mesh
 
 
@@ -65,6 +65,19 @@ class BodyFit:
         return self.proxy_volume / self.hull_volume - 1.0
 
 
+@dataclass(frozen=True)
+class JointRange:
+    """A joint kept within [lower, upper] (rad) so that mesh pairs the capsules cannot keep apart
+    stay apart (see :func:`_joint_ranges`): the rows ``q - lower`` and ``upper - q``."""
+
+    joint: int  # index into q of the reduced model
+    name: str
+    lower: float
+    upper: float
+    pairs: tuple[str, ...]  # the mesh pairs it keeps apart
+    margin_m: float  # the grid's Lipschitz margin the distances were checked against
+
+
 @dataclass
 class ProxySet:
     """The capsules of a cut-out arm's body pairs and the capsule pairs to keep apart."""
@@ -75,10 +88,14 @@ class ProxySet:
     pairs: list[tuple[int, int]]  # proxy indices, the moving one first
     rest_distance: np.ndarray  # exact capsule distance at the reference pose, per pair
     overlapping_at_rest: list[tuple[str, float]] = field(default_factory=list)  # left out
+    joint_ranges: list[JointRange] = field(default_factory=list)  # for the mesh pairs those leave uncovered
+    uncovered: list[str] = field(default_factory=list)  # mesh pairs neither capsules nor a range keep apart
 
     @property
     def names(self) -> list[str]:
-        return [f"{self.proxies[a].name}/{self.proxies[b].name}" for a, b in self.pairs]
+        """Row names: the capsule pairs', then two per joint range."""
+        return [f"{self.proxies[a].name}/{self.proxies[b].name}" for a, b in self.pairs] + [
+            f"range:{r.name}:{side}" for r in self.joint_ranges for side in ("lower", "upper")]
 
     def placed(self, q) -> list[Capsule]:
         """Every capsule in the world at configuration q (numpy forward kinematics)."""
@@ -104,6 +121,11 @@ class ProxySet:
                          f"(+{fit.excess * 100:.0f} %)")
         lines.append(f"capsule pairs: {len(self.pairs)}; overlapping at rest (left out): "
                      + (", ".join(f"{n} ({d * 1e3:.1f} mm)" for n, d in self.overlapping_at_rest) or "none"))
+        for r in self.joint_ranges:
+            lines.append(f"{r.name} kept within [{np.degrees(r.lower):.1f}, {np.degrees(r.upper):.1f}] deg for "
+                         f"{', '.join(r.pairs)} (mesh distances on a grid, {r.margin_m * 1e3:.1f} mm margin)")
+        if self.uncovered:
+            lines.append("mesh pairs left to the gate alone: " + ", ".join(self.uncovered))
         return lines
 
 
@@ -226,9 +248,152 @@ def _capsules_for(collision: BodyCollision, indices, max_capsules: int, min_gain
     return best, best_volume
 
 
+def _covered(collision: BodyCollision, index: int, capsules: list[Capsule], edge_m: float) -> bool:
+    """Piece ``index`` lies inside the union of ``capsules`` (its joint's frame): every piece of
+    its triangles subdivided to ``edge_m`` inside one capsule (a primitive: all its balls)."""
+    if not capsules:
+        return False
+    units = _units(collision, [index], edge_m)
+    if len(units.primitives):
+        centres, radii = units.primitives[0]
+        return any(contains(c, centres, radii, tol=1e-9) for c in capsules)
+    triangles = units.triangles.reshape(-1, 3)
+    inside = np.array([segment_distance(triangles, c.a, c.b) <= c.radius + 1e-9 for c in capsules])
+    return bool(inside.reshape(len(capsules), -1, 3).all(axis=2).any(axis=0).all())
+
+
+COARSE = 8  # the joint-range grid is first computed at every 8th point (see _joint_ranges)
+
+
+def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float) -> tuple[list[JointRange], list[str]]:
+    """:func:`_joint_ranges`, kept in the compile cache's folder by a hash of what it depends on
+    (the robot, the arm, the pairs, the limits, the reference pose and the step): the grid costs
+    ~15 s on Talos. A cache that cannot be read or written is only not used."""
+    import hashlib
+    import json
+    import os
+
+    from hatopt.planners.compiled import cache_dir
+
+    model = collision.model
+    key = hashlib.sha256(json.dumps([collision.robot, list(collision.joints), [p.names for p in pairs], step_rad,
+                                     np.round(collision.q_ref, 12).tolist(),
+                                     np.round(model.lowerPositionLimit, 12).tolist(),
+                                     np.round(model.upperPositionLimit, 12).tolist(), 1]).encode()).hexdigest()[:24]
+    path = cache_dir() / f"joint_ranges_{key}.json"
+    try:
+        stored = json.loads(path.read_text())
+        return [JointRange(r["joint"], r["name"], r["lower"], r["upper"], tuple(r["pairs"]), r["margin_m"])
+                for r in stored["ranges"]], list(stored["uncovered"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    ranges, uncovered = _joint_ranges(collision, pairs, step_rad)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_suffix(f".{os.getpid()}.tmp")
+        temporary.write_text(json.dumps({"ranges": [r.__dict__ | {"pairs": list(r.pairs)} for r in ranges],
+                                         "uncovered": uncovered}))
+        os.replace(temporary, path)
+    except OSError:
+        pass
+    return ranges, uncovered
+
+
+def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_joints: int = 2
+                  ) -> tuple[list[JointRange], list[str]]:
+    """Joint ranges that keep the moving/moving mesh ``pairs`` apart, and the pairs none can.
+
+    Between two pieces of the arm the relative pose depends only on the joints between them; with
+    at most ``max_joints`` of them (the forearm and the wrist sensor: the two wrist joints) coal's
+    mesh distance is computed on a grid over their whole ranges, spacing ``step_rad``. A change of
+    joint j by Δ moves a point of the outer piece by at most |Δ| R_j (R_j: its distance bound
+    from joint j's origin), so every configuration within the grid's cells is at least the
+    nearest grid point's distance minus ``margin`` = Σ_j step/2 · R_j. The joints are kept in a box
+    of the grid around the reference pose where the distance exceeds the margin at every grid
+    point, grown one step at a time on each side in turn for as long as it stays clear."""
+    model, geometry = collision.model, collision.geometry
+    objects = geometry.geometryObjects
+    groups: dict = {}
+    for p in pairs:
+        ja, jb = sorted((objects[p.first].parentJoint, objects[p.second].parentJoint))
+        groups.setdefault((ja, jb), []).append(p)
+    ranges, uncovered = [], []
+    data, geometry_data = model.createData(), None
+    try:
+        for (ja, jb), group in groups.items():
+            chain, j = [], jb
+            while j > ja:
+                chain.append(j)
+                j = model.parents[j]
+            chain = chain[::-1]
+            labels = tuple(p.label for p in group)
+            if j != ja or ja == 0 or len(chain) > max_joints or any(
+                    model.joints[k].shortname() not in REVOLUTE_JOINTS or model.nqs[k] != 1 for k in chain):
+                uncovered += labels
+                continue
+            extent = 0.0
+            for p in group:
+                far = p.second if objects[p.second].parentJoint == jb else p.first
+                centres, radii, _ = enclosing_points(objects[far].geometry)
+                centres = centres @ objects[far].placement.rotation.T + objects[far].placement.translation
+                extent = max(extent, float(np.max(np.linalg.norm(centres, axis=1) + radii)))
+            reach = [sum(float(np.linalg.norm(model.jointPlacements[k].translation)) for k in chain[i + 1:]) + extent
+                     for i in range(len(chain))]
+            margin = sum(step_rad / 2 * r for r in reach)
+            index = [model.idx_qs[k] for k in chain]
+            grids = [np.linspace(model.lowerPositionLimit[i], model.upperPositionLimit[i],
+                                 int(np.ceil((model.upperPositionLimit[i] - model.lowerPositionLimit[i]) / step_rad)) + 1)
+                     for i in index]
+            _set_pairs(geometry, [(p.first, p.second) for p in group])
+            geometry_data = geometry.createData()
+            q = np.array(collision.q_ref, float)
+
+            def distance_at(cell) -> float:
+                for i, g, k in zip(index, grids, cell):
+                    q[i] = g[k]
+                pin.computeDistances(model, data, geometry, geometry_data, q)
+                return min(r.min_distance for r in geometry_data.distanceResults)
+
+            # every COARSE-th grid point first; a point within a coarse cell of one is clear without
+            # computing when that point's distance, less the most the pieces move in between, is
+            coarse = {}
+            for cell in np.ndindex(*[len(g[::COARSE]) for g in grids]):
+                coarse[cell] = distance_at(tuple(k * COARSE for k in cell))
+            clear = np.empty([len(g) for g in grids], bool)
+            for cell in np.ndindex(*clear.shape):
+                near = tuple(min(int(round(k / COARSE)), len(g[::COARSE]) - 1) for k, g in zip(cell, grids))
+                moved = sum(abs(g[k] - g[c * COARSE]) * r for k, c, g, r in zip(cell, near, grids, reach))
+                clear[cell] = coarse[near] - moved > margin or distance_at(cell) > margin
+            lo = [int(np.argmin(np.abs(g - collision.q_ref[i]))) for i, g in zip(index, grids)]
+            hi = list(lo)
+            if not clear[tuple(lo)]:
+                uncovered += labels
+                continue
+            growing = True
+            while growing:  # grow the box one grid step at a time, each side in turn, while all of it is clear
+                growing = False
+                for axis in range(len(grids)):
+                    for side in (-1, 1):
+                        edge = (lo if side < 0 else hi)[axis] + side
+                        if not 0 <= edge < len(grids[axis]):
+                            continue
+                        slab = tuple(slice(edge, edge + 1) if k == axis else slice(lo[k], hi[k] + 1)
+                                     for k in range(len(grids)))
+                        if clear[slab].all():
+                            (lo if side < 0 else hi)[axis] = edge
+                            growing = True
+            for axis, (i, g) in enumerate(zip(index, grids)):
+                if lo[axis] > 0 or hi[axis] < len(g) - 1:
+                    ranges.append(JointRange(int(i), model.names[chain[axis]], float(g[lo[axis]]), float(g[hi[axis]]),
+                                             labels, margin))
+    finally:
+        _set_pairs(geometry, collision.pairs)  # the gate's pairs, as body_collision left them
+    return ranges, uncovered
+
+
 def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float = 0.2,
                 split_min_volume_m3: float = 0.005, split_edge_m: float = 0.03,
-                rest_tolerance_m: float = 0.0) -> ProxySet:
+                rest_tolerance_m: float = 0.0, range_step_rad: float = 0.02) -> ProxySet:
     """Capsules for every body in ``collision.pairs`` and the capsule pairs (module docstring).
 
     The arm's bodies, fixed bodies whose pieces' hulls exceed ``split_min_volume_m3`` (5 L:
@@ -237,7 +402,11 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
     with 2..``max_capsules`` capsules, their triangles subdivided to
     ``split_edge_m`` and clustered; the best is kept if it saves ``min_gain`` of the volume.
     Capsule pairs closer than ``rest_tolerance_m`` at the reference pose are left out (and
-    listed in ``overlapping_at_rest``).
+    listed in ``overlapping_at_rest``). A mesh pair of the arm that the remaining capsule pairs
+    do not cover (one piece inside capsules whose pairs with all of the other body's are kept)
+    is kept apart by a joint range instead where its pieces are at most two joints apart
+    (:func:`_joint_ranges`, grid spacing ``range_step_rad``); the others are listed in
+    ``uncovered`` (the gate alone judges them).
     """
     objects = collision.geometry.geometryObjects
 
@@ -278,6 +447,20 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
                                   for (a, b), d, k in zip(candidate, rest, keep) if not k]
     result.pairs = [pair for pair, k in zip(candidate, keep) if k]
     result.rest_distance = rest[keep]
+    kept = set(result.pairs)
+    left_out = {(proxies[a].body, proxies[b].body) for (a, b), k in zip(candidate, keep) if not k}
+    open_pairs = []
+    for p in collision.pairs:
+        A, B = bodies[body_of[p.first]], bodies[body_of[p.second]]
+        if (A.name, B.name) not in left_out:
+            continue
+        safe_b = [proxies[b].capsule for b in B.proxies if all((a, b) in kept for a in A.proxies)]
+        safe_a = [proxies[a].capsule for a in A.proxies if all((a, b) in kept for b in B.proxies)]
+        if not (_covered(collision, p.second, safe_b, split_edge_m) or _covered(collision, p.first, safe_a, split_edge_m)):
+            open_pairs.append(p)
+    moving = [p for p in open_pairs if p.kind == "moving/moving"]
+    result.joint_ranges, result.uncovered = _cached_joint_ranges(collision, moving, range_step_rad)
+    result.uncovered += [p.label for p in open_pairs if p.kind != "moving/moving"]
     return result
 
 
@@ -287,7 +470,8 @@ def _joint_frame(model: pin.Model, joint: int) -> int:
 
 def clearance_function(proxies: ProxySet, sym: SymbolicModel | None = None) -> tuple[casadi.Function, list[str]]:
     """``(Function q -> d, row names)``: per capsule pair ``"<capsule>/<capsule>"``, a smooth
-    lower bound of its signed distance (m); add ``d(q) >= margin`` rows to a transcription."""
+    lower bound of its signed distance (m), then per joint range its two sides (rad); add
+    ``d(q) >= margin`` rows to a transcription."""
     model = proxies.collision.model
     sym = SymbolicModel(model) if sym is None else sym
     q = casadi.SX.sym("q", model.nq)
@@ -305,5 +489,7 @@ def clearance_function(proxies: ProxySet, sym: SymbolicModel | None = None) -> t
     for a, b in proxies.pairs:
         ca, cb = proxies.proxies[a].capsule, proxies.proxies[b].capsule
         rows.append(smooth_distance(*ends[a], ca.radius, *ends[b], cb.radius, ca.length == 0, cb.length == 0))
+    for r in proxies.joint_ranges:  # rad, against the same lower bound: a little inside the range
+        rows += [q[r.joint] - r.lower, r.upper - q[r.joint]]
     d = casadi.vertcat(*rows) if rows else casadi.SX(0, 1)
     return casadi.Function("body_clearance", [q], [d], ["q"], ["d"]), proxies.names
