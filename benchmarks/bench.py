@@ -20,8 +20,9 @@ Cases (each timed over ``repeats`` runs; the median and the spread are reported)
   of the ``t_wall_nlp_*`` entries: f, g, grad_f, jac_g, hess_l, grad) and the rest, "solver +
   linear algebra" (Ipopt's iteration with MUMPS, or Fatrop's Riccati recursion).
 * **arm_2r** at N = 50, a 2-link arm built in code.
-* **talos_hat** at N = 50: the 7-joint left arm cut out of Talos (``problems/talos_hat.yaml``;
-  short mode: the plain path only).
+* **talos_hat** at N = 50: the 7-joint left arm cut out of Talos (``problems/talos_hat.yaml``)
+  without its body's clearance rows (short mode: the plain path only); full mode also
+  **talos_hat+body**, once, with them (the lazy rounds: minutes).
 * **hat_3r_min_time** (full mode): minimum-time placement, ``duration_s: free``, on its file's
   mesh, warm-started from the shortest feasible time-scaled quintic.
 * **cli**: ``python -m hatopt solve problems/tutorial_bare_arm.yaml --out TMP`` as a subprocess, cold
@@ -186,7 +187,7 @@ def with_path(problem, path: str):
         update={"backend": backend, "compile": bool(compiled), **{name: {} for name in BACKENDS}})})
 
 
-def solve_once(problem, fresh: bool = True) -> dict:
+def solve_once(problem, fresh: bool = True, body: bool = True) -> dict:
     """One solve as ``pipeline.solve_problem`` does it (no verify, no plots), with its timings.
 
     ``fresh``: forget the solvers this process built, as a new ``hatopt solve`` would (compiled
@@ -209,7 +210,8 @@ def solve_once(problem, fresh: bool = True) -> dict:
     goal = precheck(task)
     baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
     prep = time.perf_counter() - t0
-    result = transcribe_and_solve(task, baseline.trajectory, path_constraint=path_constraint(task))
+    constraint = path_constraint(task) if body or task.scene is not None else None  # body: a humanoid's own
+    result = transcribe_and_solve(task, baseline.trajectory, path_constraint=constraint)
     compiled = result.compiled or {}
     return _run_record(prep, result, plan_optimum(problem, result.trajectory), model,
                        compiled_now=bool(compiled.get("compiled_now")), compile_note=compiled.get("note"))
@@ -260,24 +262,26 @@ def solve_reference_once(problem) -> dict:
     return _run_record(prep, result, plan_optimum(problem, result.trajectory()), inputs["model"])
 
 
-def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PATH) -> tuple[dict, list[dict]]:
+def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PATH, body: bool = True
+               ) -> tuple[dict, list[dict]]:
     """``repeats`` solves of ``problem`` along ``path``: the case's summary and the raw runs.
+    ``body`` False: an arm cut out of a humanoid without its body's clearance rows.
 
     With compiled code the first run compiles (or finds the library in the cache); it is
     reported as ``first_run`` and left out of the medians, which are then warm-cache figures.
     """
-    solve = solve_reference_once if path == REFERENCE_PATH else solve_once
+    solve = solve_reference_once if path == REFERENCE_PATH else (lambda p, **kw: solve_once(p, body=body, **kw))
     problem = problem if path == REFERENCE_PATH else with_path(problem, path)
     runs, first = [], None
     N = problem.transcription.intervals
     if problem.solver.compile:
         progress(f"{name} N={N} {path}: first run (compiles unless cached)")
-        first = solve_once(problem)
+        first = solve_once(problem, body=body)
     for k in range(repeats):
         progress(f"{name} N={N} {path}: solve {k + 1}/{repeats}")
         runs.append(solve(problem))
     progress(f"{name} N={N} {path}: once more with the solver kept (a sweep)")
-    kept = solve(problem) if path == REFERENCE_PATH else solve_once(problem, fresh=False)
+    kept = solve(problem) if path == REFERENCE_PATH else solve_once(problem, fresh=False, body=body)
     split = [r["split"] for r in runs]
     keys = sorted({k for s in split for k in s["parts"]})
     case = {
@@ -360,13 +364,19 @@ def _arm_2r_case(repeats: int, progress) -> dict:
     return case
 
 
-def _arm_7dof_cases(hat_file: Path, repeats: int, paths, progress) -> list[dict]:
-    """Talos's 7-joint left arm (problems/talos_hat.yaml) at N = 50, on each of ``paths``."""
+def _arm_7dof_cases(hat_file: Path, repeats: int, paths, progress, with_body: bool = False) -> list[dict]:
+    """Talos's 7-joint left arm (problems/talos_hat.yaml) at N = 50, on each of ``paths``, without
+    its body's clearance rows (the solver paths compared on one NLP, as before the body); with
+    ``with_body`` also once with them on the plain path (``talos_hat+body``: its lazy rounds take
+    minutes, docs/body-collision.md)."""
     from hatopt.problem import Discretisation as Transcription, load_problem
 
     problem = load_problem(hat_file.parents[1] / ARM_7DOF_FILE)
     problem = problem.model_copy(update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
-    return [solve_case(problem.name, problem, repeats, progress, path)[0] for path in paths]
+    cases = [solve_case(problem.name, problem, repeats, progress, path, body=False)[0] for path in paths]
+    if with_body:
+        cases.append(solve_case(f"{problem.name}+body", problem, 1, progress, PLAIN_PATH)[0])
+    return cases
 
 
 def _verify_case(problem, model, trajectory, repeats: int, progress) -> dict:
@@ -564,7 +574,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
                     os.environ["HATOPT_CACHE_DIR"] = saved
 
     arm = _arm_2r_case(repeats, progress)
-    arm_7dof = _arm_7dof_cases(hat_file, repeats, (PLAIN_PATH,) if short else PATHS, progress)
+    arm_7dof = _arm_7dof_cases(hat_file, repeats, (PLAIN_PATH,) if short else PATHS, progress, with_body=not short)
     # minimum time (duration free) on its own file's mesh; full mode only
     min_time = load_problem(hat_file.with_name("hat_3r_min_time.yaml"))
     extra_cases = [] if short else [solve_case("hat_3r_min_time", min_time, repeats, progress, path)[0]
