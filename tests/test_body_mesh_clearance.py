@@ -3,7 +3,6 @@ minima equal coal's over every sample."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import coal
@@ -92,8 +91,26 @@ def test_the_whole_motion_is_sampled_at_1_khz(baseline):
     assert 0.0 <= min(m.time_s for m in result.per_pair) and max(m.time_s for m in result.per_pair) <= 3.0
 
 
-def test_baseline_ends_with_the_gripper_inside_the_head_as_coal_confirms(baseline, talos):
-    trajectory, result = baseline
+def test_the_shipped_baseline_touches_no_body_piece(baseline):
+    """The shipped goal puts the hat on the head from behind-left with the hand clear of it; the
+    quintic to its IK solution keeps every pair apart (it breaks joint 2's torque limit only)."""
+    _, result = baseline
+    assert result.minimum.distance_m > 0.005
+
+
+@pytest.fixture(scope="module")
+def previous_goal(talos):
+    """The goal talos_hat had before (the gripper 0.32 m above the neck joint), whose every IK
+    solution puts the hand into the head: a collision the baseline is known to make."""
+    problem = load_problem(PROBLEM)
+    goal = problem.goal.model_copy(update={"position_m": [0.0, 0.04, 1.73], "rpy_deg": [-90.0, 0.0, -56.0]})
+    task = resolve(problem.model_copy(update={"goal": goal}))
+    trajectory = plan_baseline(task, precheck(task)).trajectory
+    return trajectory, talos[3].along(trajectory)
+
+
+def test_baseline_ends_with_the_gripper_inside_the_head_as_coal_confirms(previous_goal, talos):
+    trajectory, result = previous_goal
     gate = talos[3]
     worst = result.minimum
     assert worst.distance_m < -0.02 and worst.pair.links[1] == "head_2_link"
@@ -150,22 +167,15 @@ def test_travel_bounds_every_vertexs_motion_relative_to_the_other_piece(baseline
 
 
 @pytest.mark.slow  # a Talos solve: minutes
-def test_the_optimum_of_the_shipped_problem_passes_the_hand_through_the_torso_and_thigh(talos):
-    """The collocation plan (no self-collision constraints yet): coal confirms the gate's finds
-    (the wrist's sensor cylinder is at one point wholly inside the thigh, which coal's own
-    mesh distance reports as 4.7 mm apart)."""
+def test_the_optimum_of_the_shipped_problem_keeps_every_body_pair_apart_on_the_meshes(talos):
+    """The collocation plan with the body's capsules and joint ranges as constraints: the gate
+    (coal on the meshes, 1 kHz) finds every one of the 477 pairs apart over the whole motion;
+    the forearm and the wrist sensor, whose capsules overlap at rest, stay apart through the
+    wrist joints' ranges (measured 3.4 mm at their closest)."""
     from hatopt.pipeline import plan
 
     task, model, goal, gate = talos
     trajectory = plan(task, goal, judge_baseline=False).result.trajectory
     result = gate.along(trajectory)
-    inside = {m.label: m for m in result.per_pair if m.distance_m < 0}
-    body_hits = [m for m in inside.values()
-                 if m.pair.links[0].startswith(HAND) and m.pair.links[1] in ("torso_2_link", "leg_left_3_link")]
-    assert {m.pair.links[1] for m in body_hits} == {"torso_2_link", "leg_left_3_link"}
-    assert min(m.distance_m for m in body_hits) < -0.03
-    for m in body_hits:
-        assert _meshes_collide(gate, m.pair, trajectory.sample(np.array([m.time_s]))["q"][0]), m.label
-    lines = clearance_verdicts(result)
-    assert len(lines) == len(inside) and all(re.fullmatch(
-        r"clearance: \S+ vs \S+ (\d+\.\d mm inside|meshes intersect) at \d+\.\d{3} s", line) for line in lines)
+    assert len(result.per_pair) == 477 and result.minimum.distance_m > 0, result.minimum.label
+    assert clearance_verdicts(result) == []

@@ -141,12 +141,11 @@ def test_compare_writes_a_table_across_problems(tmp_path):
 def test_compare_on_every_shipped_problem(tmp_path):
     files = sorted((ROOT / "problems").glob("*.yaml"))
     result = run_cli("compare", *files, "--out", tmp_path)
-    # exit 1: talos_hat's plans pass through the robot's own body (tests/test_spatial.py)
-    assert result.returncode == 1, result.stderr
+    # every optimum feasible, talos_hat's too (tests/test_spatial.py)
+    assert result.returncode == 0, result.stderr
     table = (tmp_path / "comparison.md").read_text()
     for f in files:
-        feasible = "**no**" if f.stem == "talos_hat" else "yes"
-        assert f"| {f.stem} | baseline |" in table and f"| {f.stem} | collocation | {feasible} |" in table
+        assert f"| {f.stem} | baseline |" in table and f"| {f.stem} | collocation | yes |" in table
 
 
 def test_profile_prints_where_the_solve_time_went(tmp_path):

@@ -38,7 +38,7 @@ def test_quintic_derivatives_and_torques_match_finite_differences_and_rnea(hat_3
         np.testing.assert_allclose(s["tau"][i], pin.rnea(model, data, s["q"][i], s["v"][i], s["a"][i]), atol=1e-12)
 
 
-# talos_hat's goal puts the gripper inside the head: no plan of it is feasible (tests/test_spatial.py)
+# talos_hat takes minutes (the body's capsules); its verdicts are tested in tests/test_spatial.py (slow)
 FEASIBLE = [p for p in PROBLEMS if p.stem != "talos_hat"]
 
 

@@ -1,4 +1,4 @@
-"""Arms in 3-D: a 7-joint arm cut out of Talos lifts a hat above its own head.
+"""Arms in 3-D: a 7-joint arm cut out of Talos puts a hat on its own head.
 
 The whole pipeline runs as for the planar arms (numerical IK + quintic baseline, collocation,
 independent verification, report and plots), and the results are checked against
@@ -24,24 +24,25 @@ TALOS = ROOT / "problems" / "talos_hat.yaml"
 
 @pytest.fixture(scope="module")
 def talos():
-    return solved(TALOS, multistart=None)  # one start: the verdicts are what is tested here
+    return solved(TALOS)  # the shipped file: one start (multistart: false), refined; minutes
 
 
-def test_both_plans_pass_through_the_robots_own_body_and_the_verdict_says_so(talos):
-    """The shipped goal puts the gripper inside the head (every IK solution of that pose does),
-    and the optimiser does not know the body yet: coal on the robot's collision meshes (every
-    pair that matters) finds it along both plans, so neither is feasible."""
+@pytest.mark.slow  # a Talos solve with the body's capsules: minutes
+def test_the_optimum_keeps_clear_of_the_robots_own_body_and_the_baseline_breaks_a_torque_limit(talos):
+    """The optimiser keeps the body's capsules (and the wrist's joint ranges) apart; coal on the
+    robot's collision meshes (every pair that matters, 1 kHz) finds every pair apart along the
+    optimum, which keeps every limit. The quintic to the same IK solution touches no body piece
+    either but breaks joint 2's torque limit."""
     assert talos.result.success
-    for verdict in (talos.verdict, talos.baseline_verdict):
-        assert not verdict.feasible and verdict.body_pairs_checked > 400
-        assert verdict.min_clearance_m < -0.03 and verdict.body_clearance[0]["distance_m"] == verdict.min_clearance_m
-        assert any(v.startswith("clearance: gripper_left") and "head_2_link" in v for v in verdict.violations)
-    # the quintic also breaks joint 2's torque limit; the optimum keeps every limit and the dynamics
-    assert any(v.startswith("torque joint 2 exceeds") for v in talos.baseline_verdict.violations)
-    assert all(v.startswith("clearance: ") for v in talos.verdict.violations), talos.verdict.violations
-    assert talos.verdict.effort < 0.2 * talos.baseline_verdict.effort  # 108 vs 877 N²m²s
+    verdict, baseline = talos.verdict, talos.baseline_verdict
+    assert verdict.feasible, verdict.violations
+    assert verdict.body_pairs_checked > 400 and verdict.min_clearance_m > 0
+    assert not baseline.feasible and baseline.min_clearance_m > 0
+    assert [v for v in baseline.violations if not v.startswith("torque joint 2 exceeds")] == []
+    assert verdict.effort < 0.3 * baseline.effort  # 187 vs 843 N²m²s measured
 
 
+@pytest.mark.slow  # the same Talos solve
 def test_final_pose_measured_on_the_full_robot(talos):
     """Put the plan's final joint angles into the full Talos model (not the cut-out arm)."""
     robot = _example_robot("talos")
@@ -57,6 +58,7 @@ def test_final_pose_measured_on_the_full_robot(talos):
     assert np.allclose(placement.rotation[:, 1], [0, 0, -1], atol=1e-6) and abs(placement.rotation[2, 0]) < 1e-6
 
 
+@pytest.mark.slow  # the same Talos solve
 def test_torques_are_inverse_dynamics_of_the_motion(talos):
     model = talos.model
     data = model.createData()
@@ -70,13 +72,13 @@ def test_torques_are_inverse_dynamics_of_the_motion(talos):
 @pytest.mark.slow  # a Talos solve through the CLI, figures included: minutes
 def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
     result = run_cli("solve", TALOS, "--out", tmp_path)
-    assert result.returncode == 1, result.stderr  # the optimum passes through the robot's own body
+    assert result.returncode == 0, result.stderr  # the optimum keeps clear of the robot's own body
     folder = tmp_path / "talos_hat"
     assert sorted(p.name for p in folder.glob("*.png")) == ["joints.png", "path3d.png", "snapshots.png", "torques.png"]
     assert (folder / "animation.gif").stat().st_size > 50_000 and (folder / "animation.html").stat().st_size > 1e6
     report = json.loads((folder / "report.json").read_text())
-    assert report["goal"]["rpy_deg"] == [-90.0, 0.0, -56.0]
-    assert not report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]
+    assert report["goal"]["rpy_deg"] == [-90.0, 0.0, -15.0]
+    assert report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]
     assert report["planners"]["collocation"]["body_pairs_checked"] > 400
 
 
@@ -89,10 +91,10 @@ def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
      "start.q_deg: has 6 values but the arm has 7 joints"),
     (("q_deg: [14.8, 9.9,", "q_deg: [94.8, 9.9,"), "start.q_deg.0 (line 27): joint arm_left_1_joint starts at 94.8 "
                                                    "deg, outside its URDF limits [-90, 30] deg"),
-    (("rpy_deg: [-90, 0, -56]", "rpy_deg: [-90, 0]"), "goal.rpy_deg (line 31): has 2 values; expected 3"),
+    (("rpy_deg: [-90, 0, -15]", "rpy_deg: [-90, 0]"), "goal.rpy_deg (line 36): has 2 values; expected 3"),
     (("duration_s: 3.0", "duration_s: 3.0\nduration_bounds_s: [2.0, 1.0]"),
-     "duration_bounds_s (line 34): lower bound 2 s is not below the upper bound 1 s"),
-    (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 34): obstacles are supported for planar "
+     "duration_bounds_s (line 39): lower bound 2 s is not below the upper bound 1 s"),
+    (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 39): obstacles are supported for planar "
                                                                      "arms only"),
 ])
 def test_bad_spatial_files_name_the_field(change, message):
@@ -105,7 +107,7 @@ def test_bad_spatial_files_name_the_field(change, message):
 
 def test_an_unreachable_spatial_goal_is_reported_before_any_solver(tmp_path):
     path = tmp_path / "far.yaml"
-    path.write_text(TALOS.read_text().replace("position_m: [0.0, 0.04, 1.73]", "position_m: [0.0, 0.04, 3.0]"))
+    path.write_text(TALOS.read_text().replace("position_m: [-0.2127, 0.0595, 1.5976]", "position_m: [0.0, 0.04, 3.0]"))
     result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
     assert result.returncode == 1 and "Traceback" not in result.stderr
     report = json.loads((tmp_path / "out" / "talos_hat" / "report.json").read_text())
