@@ -42,3 +42,8 @@ transcription:
 
 solver:
   max_iter: 500
+
+# One start: on this machine the first start alone takes ~150 s (docs/body-collision.md), more
+# than multistart.budget_s (60 s), so every further start was abandoned unfinished and only cost
+# two worker processes of CPU and memory.
+multistart: false
