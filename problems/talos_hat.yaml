@@ -39,6 +39,8 @@ duration_s: 3.0
 
 transcription:
   intervals: 60                          # 50 leaves one interval with a re-integration gap of 1.2e-4 (> 1e-4)
+  torques: expressions                   # with torques as variables Ipopt hits max_iter here (625 iterations,
+                                         #   inverse-dynamics rows 0.01 N·m off); substituted it converges
 
 solver:
   max_iter: 500

@@ -191,3 +191,27 @@ def test_the_iteration_callback_gets_the_iterates_objective_and_violation():
     counted = []
     solve_nlp(nlp, "ipopt", 200, {}, counted.append)  # a one-argument callback still gets k alone
     assert counted == [k for k, _, _ in seen]
+
+
+@pytest.mark.parametrize("backend", ["ipopt", "fatrop"])
+def test_torques_as_variables_or_as_expressions_are_the_same_nlp(backend):
+    """transcription.torques: the inverse-dynamics rows (variables) or RNEA substituted
+    (expressions) give the same optimum on both layouts; only the variable count differs."""
+    results = {}
+    for torques in ("variables", "expressions"):
+        problem = load_problem(HAT).model_copy(update={
+            "transcription": Mesh(intervals=12, torques=torques), "refine": None, "multistart": None,
+            "solver": Solver(backend=backend)})
+        task = resolve(problem)
+        goal = precheck(task)
+        baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
+        nlp = Transcription(task, make_scheme("hermite-simpson"), np.full(12, 1 / 12), baseline.trajectory,
+                            layout=LAYOUTS["stagewise" if backend == "fatrop" else "plain"])
+        solution = solve_nlp(nlp, backend, 300, {})
+        assert solution.success, (torques, solution.status)
+        results[torques] = (nlp, solution)
+    (lifted, a), (substituted, b) = results["variables"], results["expressions"]
+    assert a.objective == pytest.approx(b.objective, rel=1e-6)
+    assert _knot_gap(lifted.trajectory(a.x), substituted.trajectory(b.x)) < 1e-3  # rad, rad/s, N·m: solver tolerances
+    n, nodes = 3, lifted.nodes
+    assert lifted.variables().numel() - substituted.variables().numel() == n * (nodes if backend == "ipopt" else nodes + 12)

@@ -187,21 +187,31 @@ class Transcription:
         self.free_time = task.free_time
         self.local = local_slices(m, N)
         self._declare_parameters()
+        self.torque_variables = task.problem.transcription.torques == "variables"
+        self.per_node = (4 if self.torque_variables else 3) * n  # rows of W: q, v, a[, tau]
         layout.declare(self)
         self.H = ca.repmat(ca.DM(self.fractions).T, n, 1) * ca.repmat(self.T_row, n, 1)  # one column each
         local = layout.local_values(self)
-        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n), slice(3 * n, 4 * n))
-        self.q, self.v, self.a, self.local_tau = ([w[r, :] for w in local] for r in rows)
+        rows = (slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n))
+        self.q, self.v, self.a = ([w[r, :] for w in local] for r in rows)
         self.Q, self.V, self.A = self.W[:n, :], self.W[n : 2 * n, :], self.W[2 * n : 3 * n, :]
-        # The torques are variables, tied to the motion by inverse dynamics at every node: the
-        # objective's Hessian is then a constant on them and the RNEA's curvature stays per node
-        # (substituting tau = RNEA(q, v, a) into the exact effort integral coupled the nodes of an
-        # interval and made the Hessian 3.5x dearer: docs/reference-transcription.md)
-        self.tau = self.W[3 * n : 4 * n, :]
+        rnea = self.sym.rnea()
+        if self.torque_variables:
+            # The torques are variables, tied to the motion by inverse dynamics at every node: the
+            # objective's Hessian is then a constant on them and the RNEA's curvature stays per node
+            # (substituting tau = RNEA(q, v, a) into the exact effort integral coupled the nodes of an
+            # interval and made the Hessian 3.5x dearer: docs/reference-transcription.md)
+            self.local_tau = [w[3 * n : 4 * n, :] for w in local]
+            self.tau = self.W[3 * n : 4 * n, :]
+        else:  # torques as expressions of the motion
+            self.tau = rnea.map(self.nodes)(self.Q, self.V, self.A)  # at every node
+            self.local_tau = [self.tau[:, sl] for sl in self.local]
+            self.local_tau[-1] = layout.right_knot_torque(self, rnea)
         self.polys = local_polynomials(scheme, self.q, self.v, self.a, self.local_tau, self.H)  # between nodes
         self.blocks: list[_Block] = list(layout.linking_blocks(self))
-        self.blocks.append(_Block("inverse dynamics", self.tau - self.sym.rnea().map(self.nodes)(self.Q, self.V, self.A),
-                                  np.zeros(n), np.zeros(n), "N·m", "node"))
+        if self.torque_variables:
+            self.blocks.append(_Block("inverse dynamics", self.tau - rnea.map(self.nodes)(self.Q, self.V, self.A),
+                                      np.zeros(n), np.zeros(n), "N·m", "node"))
         self._dynamics_blocks()
         self._limit_blocks()
         pose = pose_error(self.sym, task.goal.frame, self.Q[:, -1], self.P["goal position"],
@@ -317,8 +327,8 @@ class Transcription:
     def _bounds(self):
         n, model = self.n, self.model
         v_max = np.asarray(model.velocityLimit, float)
-        lbx = np.empty((4 * n, self.nodes))
-        ubx = np.empty((4 * n, self.nodes))
+        lbx = np.empty((self.per_node, self.nodes))
+        ubx = np.empty((self.per_node, self.nodes))
         lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
         lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
         lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf  # accelerations; torques are bounded by the torque rows
@@ -344,8 +354,10 @@ class Transcription:
         motion = np.clip(np.vstack([guess["q"].T, guess["v"].T, guess["a"].T]), self.node_lbx[: 3 * self.n],
                          self.node_ubx[: 3 * self.n])
         n = self.n
-        tau = np.array(self.sym.rnea().map(self.nodes)(motion[:n], motion[n : 2 * n], motion[2 * n :]))
-        self.x0 = self.arrange(np.vstack([motion, tau]), warm_start.duration)
+        if self.torque_variables:
+            tau = np.array(self.sym.rnea().map(self.nodes)(motion[:n], motion[n : 2 * n], motion[2 * n :]))
+            motion = np.vstack([motion, tau])
+        self.x0 = self.arrange(motion, warm_start.duration)
 
     def variables(self):
         """The decision variables as one vector, in the layout's order."""

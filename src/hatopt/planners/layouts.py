@@ -44,15 +44,19 @@ class Plain:
 
     def declare(self, tr) -> None:
         """The decision variables, W = (q; v; a; tau) at every node in time order, and T."""
-        n, N = tr.n, tr.N
-        tr.W = ca.SX.sym("w", 4 * n, tr.nodes)
+        N = tr.N
+        tr.W = ca.SX.sym("w", tr.per_node, tr.nodes)
         tr.T = ca.SX.sym("T") if tr.free_time else tr.P["duration"]
         tr.T_row = ca.repmat(tr.T, 1, N)
         tr.vector = ca.vertcat(ca.vec(tr.W), tr.T) if tr.free_time else ca.vec(tr.W)
 
     def local_values(self, tr) -> list:
-        """(q; v; a; tau) at every local point of every interval (a list of (4n x N) arrays)."""
+        """(q; v; a[; tau]) at every local point of every interval (a list of (per_node x N) arrays)."""
         return [tr.W[:, sl] for sl in tr.local]
+
+    def right_knot_torque(self, tr, rnea):
+        """With torques as expressions: the torque at each interval's right knot, the shared knot's."""
+        return tr.local_tau[-1]
 
     def linking_blocks(self, tr) -> list:
         return []
@@ -74,9 +78,10 @@ class Stagewise:
     name = "stagewise"
 
     def declare(self, tr) -> None:
-        n, N, m = tr.n, tr.N, tr.m
-        tr.nx = 4 * n + (1 if tr.free_time else 0)
-        tr.nu = 4 * n * (m - 1)  # controls of stage k: (q, v, a, tau) at its other local points
+        N, m = tr.N, tr.m
+        rows = tr.per_node
+        tr.nx = rows + (1 if tr.free_time else 0)
+        tr.nu = rows * (m - 1)  # controls of stage k: (q, v, a[, tau]) at its other local points
         tr.X = ca.SX.sym("x", tr.nx, N + 1)
         tr.U = ca.SX.sym("u", tr.nu, N)
         tr.T = tr.X[-1, 0] if tr.free_time else tr.P["duration"]
@@ -84,13 +89,19 @@ class Stagewise:
         tr.vector = ca.vertcat(*[ca.vertcat(tr.X[:, k], tr.U[:, k]) for k in range(N)], tr.X[:, N])
 
     def local_values(self, tr) -> list:
-        n, N, m = tr.n, tr.N, tr.m
-        local = [tr.X[: 4 * n, :N]] + [tr.U[4 * n * i : 4 * n * (i + 1), :] for i in range(m - 1)]
-        tr.W = ca.horzcat(*[local[i][:, k] for k in range(N) for i in range(m - 1)], tr.X[: 4 * n, N])
+        N, m = tr.N, tr.m
+        rows = tr.per_node
+        local = [tr.X[:rows, :N]] + [tr.U[rows * i : rows * (i + 1), :] for i in range(m - 1)]
+        tr.W = ca.horzcat(*[local[i][:, k] for k in range(N) for i in range(m - 1)], tr.X[:rows, N])
         return local  # interval k's right end is its own copy of knot k+1 (torque included), in stage k
 
+    def right_knot_torque(self, tr, rnea):
+        """With torques as expressions: interval k's right end is its own copy of knot k+1, so
+        that it stays in stage k."""
+        return rnea.map(tr.N)(tr.q[-1], tr.v[-1], tr.a[-1])
+
     def linking_blocks(self, tr) -> list:
-        right = ca.vertcat(tr.q[-1], tr.v[-1], tr.a[-1], tr.local_tau[-1])
+        right = ca.vertcat(tr.q[-1], tr.v[-1], tr.a[-1], *([tr.local_tau[-1]] if tr.torque_variables else []))
         if tr.free_time:
             right = ca.vertcat(right, tr.X[-1, :-1])
         zero = np.zeros(tr.nx)

@@ -364,6 +364,10 @@ class Discretisation(Strict):
     # can bind, adding the ones the plan breaks (planners.lazy_limits; faster on some problems,
     # slower on others: docs/reference-transcription.md)
     limits_between_nodes: Literal["all", "lazy"] = "all"
+    # the joint torques: "variables" tied to the motion by inverse-dynamics rows (a sparser Hessian,
+    # a third faster per iteration on the planar arms), or "expressions" RNEA(q, v, a) substituted
+    # (on talos_hat, with its body's clearance rows, Ipopt converges only this way)
+    torques: Literal["variables", "expressions"] = "variables"
 
 
 class Objective(Strict):
