@@ -10,7 +10,6 @@ resolve) moves when re-solved. Agreement within ``TOLERANCE`` (0.5 %) in the pri
 from __future__ import annotations
 
 from hatopt.planners.collocation import CollocationResult, PathConstraint, adaptive_barrier, transcribe_and_solve
-from hatopt.problem import Discretisation
 from hatopt.task import Task
 
 TOLERANCE = 5e-3
@@ -27,7 +26,7 @@ def optimality_check(task: Task, result: CollocationResult, path_constraint: Pat
     did not come back within the file's 500 iterations; the adaptive one converged in 147, within
     0.07 % of the plan's objective (docs/body-collision.md)."""
     intervals = 2 * (len(result.trajectory.knots) - 1)
-    mesh = Discretisation(**SCHEME, intervals=intervals)
+    mesh = task.problem.transcription.model_copy(update={**SCHEME, "intervals": intervals})  # the file's other choices
     task = adaptive_barrier(task)
     problem = task.problem.model_copy(update={"transcription": mesh, "refine": None, "multistart": None})
     check = transcribe_and_solve(task.with_problem(problem), result.trajectory, path_constraint=path_constraint,
