@@ -116,13 +116,13 @@ class _Progress:
     def iteration(self, k: int, objective: float | None = None, violation: float | None = None) -> None:
         """Solver iteration ``k``, with the iterate's (scaled) objective and largest constraint
         violation when the solver gives them."""
-        if k <= self.last:  # the count starts again: the next mesh refinement round
+        if k <= self.last:  # the count starts again: another solve (a warm start, a lazy round, a mesh round)
             self.round += 1
         self.last = k
         figures = ""
         if objective is not None and violation is not None and math.isfinite(violation):
             figures = f": scaled objective {objective:.4g}, constraint violation {violation:.1e}"
-        self.stage(f"{self.label} iteration {k}" + (f" (mesh round {self.round})" if self.round > 1 else "")
+        self.stage(f"{self.label} iteration {k}" + (f" (solve {self.round})" if self.round > 1 else "")
                    + figures)
 
 
