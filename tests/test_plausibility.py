@@ -15,6 +15,7 @@ from hatopt.checks.diagnose import precheck
 from hatopt.checks.verify import replay_step, verify
 from hatopt.planners.baseline import plan_baseline
 from hatopt.problem import Verify, load_problem
+from hatopt.problem import budget
 from hatopt.problem.budget import MAX_REPLAY_STEPS
 from hatopt.problem.plausibility import duration_hint, unit_hints
 from hatopt.task import resolve
@@ -127,7 +128,7 @@ def test_the_replay_of_a_long_plan_takes_a_bounded_number_of_steps(monkeypatch):
 
 
 def test_a_raised_replay_step_keeps_the_gates_verdict(monkeypatch):
-    monkeypatch.setattr(verify_module, "MAX_REPLAY_STEPS", 40_000)  # a 100 s plan then gets 2.5 ms, not 1 ms
+    monkeypatch.setattr(budget, "MAX_REPLAY_STEPS", 40_000)  # a 100 s plan then gets 2.5 ms, not 1 ms
     task = resolve(_bare(duration_s=100.0))  # 2 s intervals
     trajectory = plan_baseline(task).trajectory
     step = replay_step(trajectory.duration, task.problem.verify)

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from hatopt.problem.budget import MAX_REPLAY_STEPS
+from hatopt.problem.budget import replay_step  # the step rule, shared with the budget's estimate
 from hatopt.checks.geometry import min_clearance_along, required_clearance
 from hatopt.task import Task
 from hatopt.trajectory import Trajectory
@@ -126,17 +126,6 @@ def interval_defects(model: pin.Model, trajectory: Trajectory, rk4_step: float, 
 def worst_interval_gaps(model: pin.Model, trajectory: Trajectory, rk4_step: float) -> np.ndarray:
     """Per interval, the larger of the position and velocity re-integration gaps."""
     return np.maximum(*interval_defects(model, trajectory, rk4_step))
-
-
-def replay_step(duration: float, settings) -> float:
-    """The RK4 step actually used: ``verify.rk4_step_s``, raised, when the file does not set it,
-    so that one pass over the plan takes at most :data:`MAX_REPLAY_STEPS` steps. A plan of up to
-    100 s keeps the default 1 ms; a 1500 s one is replayed at 15 ms instead of running for
-    minutes after the solve (a plan that long moves slowly; report.md says when the step was
-    raised). A step the file asks for is kept: its cost is the budget's (``problem.budget``)."""
-    if "rk4_step_s" in settings.model_fields_set:
-        return float(settings.rk4_step_s)
-    return max(float(settings.rk4_step_s), float(duration) / MAX_REPLAY_STEPS)
 
 
 def open_loop(model: pin.Model, trajectory: Trajectory, rk4_step: float):

@@ -259,7 +259,6 @@ class _IterationCounter(ca.Callback):
             return [1]
         return [0]
 
-
     def _violation(self, arg) -> float:
         """The iterate's largest bound or constraint violation (the primal infeasibility)."""
         if self._bounds is None:

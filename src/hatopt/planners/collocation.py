@@ -156,6 +156,15 @@ class _Block:
         return self.expr.numel()
 
 
+def joint_limits(model) -> dict:
+    """{kind: (interpolant, lower, upper, unit)} of the limits that hold between the nodes too."""
+    v_max = np.asarray(model.velocityLimit, float)
+    tau_max = np.asarray(model.effortLimit, float)
+    return {"position": ("q", np.asarray(model.lowerPositionLimit, float), np.asarray(model.upperPositionLimit, float),
+                         "rad"),
+            "velocity": ("v", -v_max, v_max, "rad/s"), "torque": ("tau", -tau_max, tau_max, "N·m")}
+
+
 def hull_rows(scheme: Scheme, key: str, degree: int) -> range:
     """The Bernstein coefficients bounded between the nodes (the others are node values, bounded
     at the nodes): all but the last (s = 1), and the first too unless it is the torque of a
@@ -304,13 +313,8 @@ class Transcription:
         # [0, 1] stays within the convex hull of its Bernstein (Bezier) coefficients, so bounding
         # those (linear in q, v, a and tau) bounds the whole curve. It also removes the ringing of
         # accelerations (Hermite–Simpson's a_k = c, a_m = -c/2) along arcs where a bound is active.
-        model = self.model
-        v_max = np.asarray(model.velocityLimit, float)
-        tau_max = np.asarray(model.effortLimit, float)
         polys = self.polys
-        limits = {"position": ("q", model.lowerPositionLimit, model.upperPositionLimit, "rad"),
-                  "velocity": ("v", -v_max, v_max, "rad/s"), "torque": ("tau", -tau_max, tau_max, "N·m")}
-        for kind, (key, lower, upper, unit) in limits.items():
+        for kind, (key, lower, upper, unit) in joint_limits(self.model).items():
             coefs = polys[key]
             degree = len(coefs) - 1
             bernstein = bernstein_from_monomial(degree)
@@ -606,8 +610,7 @@ def transcribe_and_solve(
     if lazy_limits:  # the between-node rows only where they can bind (planners.lazy_limits)
         from hatopt.planners import lazy_limits as hull
 
-        knots = np.concatenate([[0.0], np.cumsum(fractions / np.sum(fractions))]) * warm_start.duration
-        mask = hull.initial_mask(task.model, warm_start, knots)
+        mask = hull.initial_mask(task.model, warm_start, _knots(fractions / np.sum(fractions), warm_start.duration))
     else:
         mask = None
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
@@ -629,7 +632,7 @@ def transcribe_and_solve(
         trajectory = nlp.trajectory(sol.x)
         if not (lazy or lazy_limits) or not sol.success:
             break
-        Q = trajectory.sample(nlp.node_times(trajectory.duration))["q"].T
+        Q = trajectory.sample(nlp.node_times(trajectory.duration))["q"].T if lazy else None
         missing = rows.missing_rows(constraint, Q, allowed) if lazy else np.zeros(0, bool)
         broken = hull.hull_violations(task.model, scheme, trajectory) if lazy_limits else None
         if not missing.any() and not (lazy_limits and hull.missing(mask, broken)):

@@ -62,7 +62,7 @@ class Plain:
         return []
 
     def arrange(self, tr, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
-        """A numeric (4n x nodes) array (and a duration when it is free) as the variable vector."""
+        """A numeric (per_node x nodes) array (and a duration when it is free) as the variable vector."""
         x = nodes.ravel("F")
         return np.concatenate([x, [duration]]) if tr.free_time else x
 

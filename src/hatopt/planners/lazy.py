@@ -28,12 +28,13 @@ VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
 REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan (with_rows)
 
 
-def _dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
-    """``mask`` with each True spread to ``width`` columns either side."""
+def dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
+    """``mask`` with each True spread to ``width`` places either side along its last axis (nodes;
+    intervals for ``planners.lazy_limits``)."""
     out = mask.copy()
     for shift in range(1, width + 1):
-        out[:, shift:] |= mask[:, :-shift]
-        out[:, :-shift] |= mask[:, shift:]
+        out[..., shift:] |= mask[..., :-shift]
+        out[..., :-shift] |= mask[..., shift:]
     return out
 
 
@@ -41,7 +42,7 @@ def initial_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray)
     """``constraint`` imposing, among the ``allowed`` (row, node) pairs, the windowed rows (the
     descent) everywhere and the others near binding at the configurations ``Q`` (n x nodes)."""
     values = constraint.values(Q)
-    near = _dilate(values < constraint.lower_per_row[:, None] + ACTIVATION_M)
+    near = dilate(values < constraint.lower_per_row[:, None] + ACTIVATION_M)
     active = allowed & (near | constraint.windowed[:, None])
     return replace(constraint, active=active)
 
@@ -62,4 +63,4 @@ def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allo
     if round_ >= MAX_ROUNDS:
         return replace(constraint, active=allowed.copy())
     added = missing if Q is None else missing | (constraint.values(Q) < constraint.lower_per_row[:, None] + ACTIVATION_M)
-    return replace(constraint, active=constraint.active | (_dilate(added) & allowed))
+    return replace(constraint, active=constraint.active | (dilate(added) & allowed))

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hatopt.planners.collocation import hull_rows, joint_limits
+from hatopt.planners.lazy import dilate
 from hatopt.planners.schemes import bernstein_from_monomial
 
 ACTIVATION = 0.15  # an interval whose warm start comes within 15 % of a bound gets the rows from the start
@@ -27,22 +29,7 @@ NEIGHBOURS = 1  # and the intervals this close to it
 MAX_ROUNDS = 6  # after this many additions every interval gets the rows
 REL_TOL = 1e-7  # a coefficient beyond its bound by more than this share of the bound's size breaks it
 SAMPLES = 9  # per interval, to find the warm start's intervals near a bound
-KINDS = {"position": "q", "velocity": "v", "torque": "tau"}
-
-
-def _bounds(model) -> dict:
-    v_max = np.asarray(model.velocityLimit, float)
-    tau_max = np.asarray(model.effortLimit, float)
-    return {"position": (np.asarray(model.lowerPositionLimit, float), np.asarray(model.upperPositionLimit, float)),
-            "velocity": (-v_max, v_max), "torque": (-tau_max, tau_max)}
-
-
-def _dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
-    out = mask.copy()
-    for shift in range(1, width + 1):
-        out[shift:] |= mask[:-shift]
-        out[:-shift] |= mask[shift:]
-    return out
+KINDS = ("position", "velocity", "torque")  # as collocation.joint_limits
 
 
 def _closeness(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -66,23 +53,19 @@ def initial_mask(model, warm_start, knots: np.ndarray) -> dict:
     times = (knots[:-1, None] + np.diff(knots)[:, None] * s[None, :]).ravel()
     samples = warm_start.sample(np.clip(times, 0.0, warm_start.duration))
     mask = {}
-    for kind, key in KINDS.items():
-        lower, upper = _bounds(model)[kind]
+    for kind, (key, lower, upper, _) in joint_limits(model).items():
         share = _closeness(samples[key], lower, upper).reshape(N, SAMPLES, -1)  # of the half-range (vmax, tau_max)
         close = (share < ACTIVATION).any(axis=(1, 2))
         beyond = (share < -REL_TOL).any(axis=(1, 2))
-        mask[kind] = _dilate(close & ~beyond)
+        mask[kind] = dilate(close & ~beyond, NEIGHBOURS)
     return mask
 
 
 def hull_violations(model, scheme, trajectory) -> dict:
     """{kind: (N,) bool}: the intervals where ``trajectory`` (a PolynomialTrajectory of
     ``scheme``) has a Bernstein coefficient of the rows beyond its bound."""
-    from hatopt.planners.collocation import hull_rows
-
     out = {}
-    for kind, key in KINDS.items():
-        lower, upper = _bounds(model)[kind]
+    for kind, (key, lower, upper, _) in joint_limits(model).items():
         coefs = trajectory.coefficients[key]  # (N, degree + 1, n), ascending powers of s
         degree = coefs.shape[1] - 1
         rows = list(hull_rows(scheme, key, degree))
@@ -101,7 +84,7 @@ def with_intervals(mask: dict, broken: dict, round_: int) -> dict:
     :data:`MAX_ROUNDS`."""
     if round_ >= MAX_ROUNDS:
         return {kind: np.ones_like(m) for kind, m in mask.items()}
-    return {kind: m | _dilate(broken[kind]) for kind, m in mask.items()}
+    return {kind: m | dilate(broken[kind], NEIGHBOURS) for kind, m in mask.items()}
 
 
 def missing(mask: dict, broken: dict) -> bool:

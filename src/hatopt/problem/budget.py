@@ -40,12 +40,29 @@ BASE_BYTES = 3e8  # the process before any NLP: Python, CasADi, Pinocchio
 RK4_S_PER_STEP = 2.5e-5
 COAL_S_PER_DISTANCE = 5e-6
 MIN_RK4_STEPS = 32  # per interval, as checks.verify
-MAX_REPLAY_STEPS = 100_000  # RK4 steps per pass over a plan (~2.5 s of Python); checks.verify.replay_step uses it
+MAX_REPLAY_STEPS = 100_000  # RK4 steps per pass over a plan (~2.5 s of Python): see replay_step
 CLEARANCE_RATE_HZ = 1000.0  # as checks.verify
 MAX_SECONDS = 300.0  # five minutes: the shipped hat problems estimate 48-71 s (the hollow hat, the descent, 100-150 intervals)
 MAX_BYTES = 4 * 2**30
 DEFAULT_BUDGET = 1.0
 LONG_DURATION_S = 100.0  # a clearance cost this long a plan incurs is the duration's, not the obstacles'
+
+
+def replay_step(duration: float, settings) -> float:
+    """The RK4 step the verifier uses (``checks.verify``) and this estimate counts:
+    ``verify.rk4_step_s``, raised, when the file does not set it, so that one pass over the plan
+    takes at most :data:`MAX_REPLAY_STEPS` steps. A plan of up to 100 s keeps the default 1 ms; a
+    1500 s one is replayed at 15 ms instead of running for minutes after the solve (a plan that
+    long moves slowly; report.md says when the step was raised). A step the file asks for is
+    kept: its cost is the budget's."""
+    if "rk4_step_s" in settings.model_fields_set:
+        return float(settings.rk4_step_s)
+    return max(float(settings.rk4_step_s), float(duration) / MAX_REPLAY_STEPS)
+
+
+def _longest_duration(problem) -> float:
+    """The fixed duration, or the upper bound of a free one."""
+    return problem.duration_bounds_s[1] if problem.duration_s == "free" else float(problem.duration_s)
 
 
 class BudgetError(ValueError):
@@ -90,7 +107,7 @@ def estimate(problem) -> Estimate:
         intervals = max(intervals, refine.max_intervals)
     nodes = intervals * _points_per_interval(problem.transcription) + 1
     free = problem.duration_s == "free"
-    duration = problem.duration_bounds_s[1] if free else float(problem.duration_s)
+    duration = _longest_duration(problem)
     variables = 4 * n * nodes + int(free)  # q, v, a and tau at every node
     pairs = 0
     clearance_rows = 0
@@ -102,9 +119,7 @@ def estimate(problem) -> Estimate:
     # defects (q, v) at every point, inverse dynamics at every node, limits on the interpolants
     # (q, v, tau: Bernstein coefficients)
     constraints = 2 * n * (nodes - 1) + n * nodes + 3 * n * (nodes + intervals) + clearance_rows
-    step = problem.verify.rk4_step_s  # raised for long plans unless the file sets it, as checks.verify.replay_step
-    if "rk4_step_s" not in problem.verify.model_fields_set:
-        step = max(step, duration / MAX_REPLAY_STEPS)
+    step = replay_step(duration, problem.verify)
     per_interval = max(MIN_RK4_STEPS, math.ceil(duration / intervals / step))
     rk4_steps = 2 * (intervals * per_interval + math.ceil(duration / step))
     dense = 2 * intervals * problem.verify.samples_per_interval
@@ -131,8 +146,7 @@ def _culprit(problem, cost: Estimate) -> str:
             return "refine.max_intervals"
         return "transcription.intervals"
     if clearance_s > rk4_s:  # coal at 1 kHz: the pairs times the duration; name the unusual one
-        duration = problem.duration_bounds_s[1] if problem.duration_s == "free" else float(problem.duration_s)
-        return "duration_s" if duration > LONG_DURATION_S else "scene.obstacles"
+        return "duration_s" if _longest_duration(problem) > LONG_DURATION_S else "scene.obstacles"
     small_step = problem.verify.rk4_step_s < 1e-4
     return "verify.rk4_step_s" if small_step else "duration_s"
 

@@ -27,6 +27,7 @@ RADIAN_MATCH = 5e-4  # |x - k·π/12| below this, x not whole: a multiple of 15�
 IN_PLANE_FRACTION = 0.01  # gravity's in-plane part below this share of |g|: perpendicular to the plane
 SLOW_FACTOR = 100.0  # the duration is this many times what the velocity limits need
 SLOW_MIN_S = 30.0  # and longer than this (a slow 10 s motion is a choice, not a slip)
+QUINTIC_PEAK = 1.875  # the rest-to-rest quintic's peak velocity, in units of |Δq| / T
 
 
 def _looks_like_radians(values) -> bool:
@@ -91,10 +92,11 @@ def unit_hints(problem) -> list[str]:
 def duration_hint(problem, model, q_start, q_goal) -> list[str]:
     """A hint when a fixed ``duration_s`` is over :data:`SLOW_FACTOR` times what the velocity
     limits need (the rest-to-rest quintic at its velocity limit: 1.875 × max |Δq| / v_max)."""
+    from hatopt.checks.diagnose import minimum_travel_time
+
     if problem.duration_s == "free":
         return []
-    need = 1.875 * float(np.max(np.abs(np.asarray(q_goal) - np.asarray(q_start))
-                                / np.asarray(model.velocityLimit, float)))
+    need = QUINTIC_PEAK * minimum_travel_time(model, q_start, q_goal)
     duration = float(problem.duration_s)
     if duration <= SLOW_MIN_S or duration <= SLOW_FACTOR * max(need, 0.01):
         return []
