@@ -195,3 +195,12 @@ def test_pareto_on_the_cluster_gives_the_serial_points(client):
     problem = problem.model_copy(update={"transcription": problem.transcription.model_copy(update={"intervals": 12}),
                                          "verify": problem.verify.model_copy(update={"rk4_step_s": 0.004})})
     assert pareto_sweep(problem, points=2, client=client) == pareto_sweep(problem, points=2)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "problems" / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_sweep_files_make_only_valid_variants(path):
+    """A shipped sweep whose base problem changed under it (hat_3r's goal became place_on, its hat a
+    shape with a derived mass) must fail here, not in a user's hands."""
+    variants = load_sweep(path).variants()
+    assert variants and [v.error for v in variants if v.error] == []
+    assert len({v.hash for v in variants}) == len(variants)
