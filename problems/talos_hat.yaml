@@ -7,45 +7,52 @@
 # in the reference pose. Joint, velocity and torque limits are the URDF's.
 name: talos_hat
 description: >
-  Talos lifts a hat from its hanging arm onto its head in 3 s, without touching its own body:
-  the brim level, the crown centred over the head, the gripper at the brim's edge 0.23 m from
-  the crown's axis (its y axis straight down, its x axis along the brim).
+  Talos lifts a hat from beside its hip onto its own head in 3 s, without touching its own
+  body: the hat held by the brim's edge between the gripper's fingertips, the crown lowered onto
+  the head along its axis, resting where the crown's opening meets the head mesh.
 
 robot:
   type: example-robot-data
   name: talos
   joints: [arm_left_1_joint, arm_left_2_joint, arm_left_3_joint, arm_left_4_joint,
            arm_left_5_joint, arm_left_6_joint, arm_left_7_joint]
-  tip_frame: gripper_left_base_link      # the hat is held here (named "gripper" inside hatopt)
+  tip_frame: gripper_left_base_link
+  # the grasp: between the three fingertips (13.5 cm along the base link's -z, where the fingers
+  # point), the brim in the gap between finger 3 and fingers 1-2 (normal to the base's y); the
+  # brim runs on along -z from there to the crown's axis (rpy: Ry(90) turns the base's -z into
+  # the hat's x, the crown on the base's -y side)
+  grasp: {position_m: [0.0, 0.0, -0.135], rpy_deg: [0, 90, 0]}
 
 hat:
-  mass_kg: 0.3                           # assumed: a wide-brimmed hat, brim radius 0.23 m
-  com_m: [0.23, -0.04, 0.0]              # on the crown's axis (0.23 m along the brim), 4 cm up (gripper -y)
-  inertia_kg_m2: [4.0e-3, 8.0e-3, 4.0e-3]  # a disc of radius 0.23 m: m r^2 / 4 about the level axes, m r^2 / 2 about the vertical
+  brim: {radius_m: 0.2, thickness_m: 0.01}                 # from the crown's axis to the gripped edge
+  crown: {radius_m: 0.10, height_m: 0.12, wall_m: 0.005}    # hollow: opening radius 10 cm (Talos's head is 19-22 cm wide)
+  areal_density_kg_m2: 1.0                                # assumed: felt; mass and inertia derived from the shape
 
 start:
-  q_deg: [14.8, 9.9, 0.0, -30.1, 0.0, 0.0, 5.7]   # Talos's reference pose (example-robot-data q0)
+  # holding the hat level out in front of its left side at hip height (the crown's axis at
+  # (0.50, 0.50, 1.00) m); found by IK, clear of the body on the meshes (>= 14 mm) and on the
+  # optimiser's capsules (>= 12 mm)
+  q_deg: [21.9, 53.2, -46.3, -79.3, 139.0, -43.3, -0.3]
 
-# The hat goes on the head: its crown's axis through the head's centre (x 0.0095, y 0.0 in the
-# reference pose), its brim level, the crown's top (0.1 m above the brim) 5 mm above the head
-# mesh's top (z 1.6926, measured: hatopt.body.survey.head_top), the gripper holding the brim's
-# edge 0.23 m from the axis, reaching from behind-left (yaw -15 deg). Closer grasps put the hand
-# into the head or the capsules around the hand into the torso's (docs/body-collision.md).
+# On the head: the crown's axis through the top of head_2_link's collision mesh, the brim level,
+# lowered until the crown first touches the mesh (computed by hatopt.body.resting, reported);
+# the gripper holds the brim from the robot's left (the brim from the grip to the axis along
+# yaw -75 deg). The last 10 cm come straight down the crown's axis (within 2 mm).
 goal:
-  position_m: [-0.2127, 0.0595, 1.5976]
-  rpy_deg: [-90, 0, -15]                 # R = Rz(-15) Rx(-90): gripper y = world -z, x along the brim to the axis
+  place_on: head_2_link
+  grasp_yaw_deg: -75
+  descent_m: 0.10
+  descent_time_fraction: 0.3
 
 duration_s: 3.0
 
 transcription:
-  intervals: 60                          # 50 leaves one interval with a re-integration gap of 1.2e-4 (> 1e-4)
-  torques: expressions                   # with torques as variables Ipopt hits max_iter here (625 iterations,
-                                         #   inverse-dynamics rows 0.01 N·m off); substituted it converges
+  intervals: 60
+  torques: expressions                   # with torques as variables Ipopt hit max_iter on this problem's
+                                         #   predecessor; substituted it converges
 
 solver:
   max_iter: 500
 
-# One start: on this machine the first start alone takes ~150 s (docs/body-collision.md), more
-# than multistart.budget_s (60 s), so every further start was abandoned unfinished and only cost
-# two worker processes of CPU and memory.
+# One start: on this machine one start takes minutes (docs/body-collision.md).
 multistart: false

@@ -100,10 +100,12 @@ def test_the_shipped_baseline_touches_no_body_piece(baseline):
 
 @pytest.fixture(scope="module")
 def previous_goal(talos):
-    """The goal talos_hat had before (the gripper 0.32 m above the neck joint), whose every IK
+    """A goal like the one talos_hat once had (the hand over the head's top), whose every IK
     solution puts the hand into the head: a collision the baseline is known to make."""
+    from hatopt.problem.schema import SpatialGoal
+
     problem = load_problem(PROBLEM)
-    goal = problem.goal.model_copy(update={"position_m": [0.0, 0.04, 1.73], "rpy_deg": [-90.0, 0.0, -56.0]})
+    goal = SpatialGoal(position_m=[0.0, 0.04, 1.64], rpy_deg=[-90.0, 0.0, -56.0])
     task = resolve(problem.model_copy(update={"goal": goal}))
     trajectory = plan_baseline(task, precheck(task)).trajectory
     return trajectory, talos[3].along(trajectory)
@@ -116,7 +118,7 @@ def test_baseline_ends_with_the_gripper_inside_the_head_as_coal_confirms(previou
     assert worst.distance_m < -0.02 and worst.pair.links[1] == "head_2_link"
     assert worst.pair.links[0].startswith(HAND) and worst.time_s > 2.5
     inside = [m for m in result.per_pair if m.distance_m < 0]
-    assert {m.pair.links[1] for m in inside} == {"head_2_link"}
+    assert {m.pair.links[1] for m in inside} <= {"head_2_link", "rgbd_link"}  # the head and its camera
     for m in inside:
         assert _meshes_collide(gate, m.pair, trajectory.sample(np.array([m.time_s]))["q"][0]), m.label
 
@@ -159,9 +161,14 @@ def test_travel_bounds_every_vertexs_motion_relative_to_the_other_piece(baseline
     g = gate.body.geometry.geometryObjects
     for pair in gate.body.pairs[::25]:
         C = travel(pair)
-        points = solid(g[pair.first].geometry).points
-        local = np.array([(points @ M[pair.first].rotation.T + M[pair.first].translation - M[pair.second].translation)
-                          @ M[pair.second].rotation for M in placements])
+        # the bound is on the outer piece's points (the one further along the arm's chain) in the
+        # inner one's frame; viewed the other way round, rotations far from the inner piece count
+        first, second = pair.first, pair.second
+        if g[second].parentJoint > g[first].parentJoint:
+            first, second = second, first
+        points = solid(g[first].geometry).points
+        local = np.array([(points @ M[first].rotation.T + M[first].translation - M[second].translation)
+                          @ M[second].rotation for M in placements])
         moved = np.linalg.norm(local - local[0], axis=2).max(axis=1)
         assert np.all(moved <= C - C[0] + 1e-12), pair.label
 

@@ -103,3 +103,21 @@ def test_a_round_that_violates_rows_also_imposes_the_rows_near_binding_at_its_pl
     within = Q[0] < lazy.ACTIVATION_M  # row a within the activation distance at these nodes
     assert near[0].sum() >= within.sum() and not near[2].any()
     assert (near | plain).sum() == near.sum()
+
+
+def test_joint_ranges_are_imposed_from_the_start_and_a_deep_round_is_measured():
+    """Rows named ``range:`` (body.proxies' joint ranges, linear and cheap) are imposed at every
+    node however far from binding; ``deepest`` is the worst gap of the rows a round missed (what
+    decides a restart from the first warm start instead of that round's plan)."""
+    q = ca.SX.sym("q", 2)
+    function = ca.Function("g", [q], [ca.vertcat(q[0], q[1])])
+    constraint = PathConstraint(function, ["hat_brim/torso", "range:joint:lower"], 0.0)
+    Q = np.array([[1.0, 1.0, 1.0, -0.5], [1.0, 1.0, 1.0, 1.0]])  # rows x nodes: far from binding but the last
+    allowed = np.ones((2, 4), bool)
+    first = lazy.initial_rows(constraint, Q, allowed)
+    assert first.active[1].all()  # the range everywhere
+    assert first.active[0].tolist() == [False, True, True, True]  # the clearance near binding (+2 neighbours)
+    missing = np.zeros((2, 4), bool)
+    missing[0, 3] = True
+    assert lazy.deepest(first, Q, missing) == pytest.approx(0.5)
+    assert lazy.deepest(first, Q, np.zeros((2, 4), bool)) == 0.0

@@ -89,7 +89,9 @@ def test_hat_sits_on_the_gripper_as_placed(talos):
     hat = scene.hat
     pin.forwardKinematics(scene.model, scene.data, scene.configuration(TALOS_UP))
     pin.updateFramePlacements(scene.model, scene.data)
-    gripper = scene.data.oMf[scene.model.getFrameId(hat.frame)]
+    # the hat is held at the file's grasp (between the fingertips) in tip_frame
+    grasp = load_problem(ROOT / "problems" / "talos_hat.yaml").robot.grasp.placement()
+    gripper = scene.data.oMf[scene.model.getFrameId(hat.frame)] * grasp
     brim = scene.world_meshes(TALOS_UP)[[p.name for p in scene.parts].index("hat_brim")].reshape(-1, 3)
     local = (gripper.rotation.T @ (brim - gripper.translation).T).T
     # the brim is a disc of the brim's radius about the gripper's x axis at +radius, thin along y

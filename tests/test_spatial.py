@@ -27,19 +27,25 @@ def talos():
     return solved(TALOS)  # the shipped file: one start (multistart: false), refined; minutes
 
 
-@pytest.mark.slow  # a Talos solve with the body's capsules: minutes
-def test_the_optimum_keeps_clear_of_the_robots_own_body_and_the_baseline_breaks_a_torque_limit(talos):
-    """The optimiser keeps the body's capsules (and the wrist's joint ranges) apart; coal on the
-    robot's collision meshes (every pair that matters, 1 kHz) finds every pair apart along the
-    optimum, which keeps every limit. The quintic to the same IK solution touches no body piece
-    either but breaks joint 2's torque limit."""
+@pytest.mark.slow  # a Talos solve with the body's and the hat's capsules: minutes
+def test_the_optimum_puts_the_hat_on_the_head_clear_of_the_body_and_the_baseline_does_not(talos):
+    """The optimiser keeps the body's and the hat's capsules (and the wrist's joint ranges) apart
+    and brings the crown down the head's axis; coal on the robot's collision meshes and the
+    hat's (every pair that matters, 1 kHz) finds every pair apart along the optimum but the
+    crown's inside on the head, where it rests. The quintic to the same IK solution comes in
+    sideways, presses the crown's inside into the head and breaks joint 5's velocity limit."""
     assert talos.result.success
     verdict, baseline = talos.verdict, talos.baseline_verdict
     assert verdict.feasible, verdict.violations
-    assert verdict.body_pairs_checked > 400 and verdict.min_clearance_m > 0
-    assert not baseline.feasible and baseline.min_clearance_m > 0
-    assert [v for v in baseline.violations if not v.startswith("torque joint 2 exceeds")] == []
-    assert verdict.effort < 0.3 * baseline.effort  # 187 vs 843 N²m²s measured
+    assert verdict.body_pairs_checked > 600 and verdict.min_clearance_m > 0
+    assert verdict.placement["axis_offset_m"] < 5e-3 and abs(verdict.placement["brim_tilt_deg"]) < 1
+    assert -1e-3 <= verdict.placement["crown_inside_distance_m"] <= 5e-4  # resting on the head
+    assert verdict.placement["descent"]["max_lateral_m"] <= 2e-3
+    assert not baseline.feasible
+    kinds = sorted(v.split(" ")[0] for v in baseline.violations)
+    assert kinds == ["clearance:", "descent:", "velocity"], baseline.violations
+    assert any("hat/crown_inside vs head_2_link" in v and "deeper than the 1 mm allowed" in v for v in baseline.violations)
+    assert verdict.effort < 0.6 * baseline.effort  # 411 vs 847 N²m²s measured
 
 
 @pytest.mark.slow  # the same Talos solve
@@ -51,11 +57,13 @@ def test_final_pose_measured_on_the_full_robot(talos):
         q[full.idx_qs[full.getJointId(name)]] = value
     data = full.createData()
     pin.framesForwardKinematics(full, data, q)
-    placement = data.oMf[full.getFrameId("gripper_left_base_link")]
+    # the grasp as the file states it, between the fingertips of the full robot's hand
+    placement = data.oMf[full.getFrameId("gripper_left_base_link")] * talos.problem.robot.grasp.placement()
     assert np.allclose(placement.translation, talos.problem.goal.position_m, atol=1e-6)
     assert np.linalg.norm(pin.log3(talos.task.goal.rotation.T @ placement.rotation)) < 1e-6
-    # the goal as written: the gripper's y axis straight down, its x axis (along the brim) horizontal
-    assert np.allclose(placement.rotation[:, 1], [0, 0, -1], atol=1e-6) and abs(placement.rotation[2, 0]) < 1e-6
+    # at rest: the gripper's y axis straight down (the crown up), its x axis (along the brim) at yaw -75
+    assert np.allclose(placement.rotation[:, 1], [0, 0, -1], atol=1e-6)
+    assert np.allclose(placement.rotation[:, 0], [np.cos(np.radians(-75)), np.sin(np.radians(-75)), 0], atol=1e-6)
 
 
 @pytest.mark.slow  # the same Talos solve
@@ -77,7 +85,7 @@ def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
     assert sorted(p.name for p in folder.glob("*.png")) == ["joints.png", "path3d.png", "snapshots.png", "torques.png"]
     assert (folder / "animation.gif").stat().st_size > 50_000 and (folder / "animation.html").stat().st_size > 1e6
     report = json.loads((folder / "report.json").read_text())
-    assert report["goal"]["rpy_deg"] == [-90.0, 0.0, -15.0]
+    assert report["goal"]["place_on"] == "head_2_link" and report["resting"]["contact"] == "hat/crown_inside"
     assert report["planners"]["collocation"]["feasible"] and not report["planners"]["baseline"]["feasible"]
     assert report["planners"]["collocation"]["body_pairs_checked"] > 400
 
@@ -87,15 +95,19 @@ def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
                                                 "did you mean 'arm_left_7_joint'?"),
     (("tip_frame: gripper_left_base_link", "tip_frame: left_hand"), "robot.tip_frame (line 19): talos has no frame "
                                                                     "'left_hand'"),
-    (("q_deg: [14.8, 9.9, 0.0, -30.1, 0.0, 0.0, 5.7]", "q_deg: [14.8, 9.9, 0.0, -30.1, 0.0, 0.0]"),
+    (("q_deg: [21.9, 53.2, -46.3, -79.3, 139.0, -43.3, -0.3]", "q_deg: [21.9, 53.2, -46.3, -79.3, 139.0, -43.3]"),
      "start.q_deg: has 6 values but the arm has 7 joints"),
-    (("q_deg: [14.8, 9.9,", "q_deg: [94.8, 9.9,"), "start.q_deg.0 (line 27): joint arm_left_1_joint starts at 94.8 "
-                                                   "deg, outside its URDF limits [-90, 30] deg"),
-    (("rpy_deg: [-90, 0, -15]", "rpy_deg: [-90, 0]"), "goal.rpy_deg (line 36): has 2 values; expected 3"),
+    (("q_deg: [21.9, 53.2,", "q_deg: [94.8, 53.2,"), "start.q_deg.0 (line 35): joint arm_left_1_joint starts at 94.8 "
+                                                     "deg, outside its URDF limits [-90, 30] deg"),
+    (("place_on: head_2_link", "place_on: head_3_link"), "goal.place_on (line 42): talos has no collision mesh on a "
+                                                         "link 'head_3_link'; links with one: "),
+    (("grasp_yaw_deg: -75", "grasp_yaw_deg: [-75]"), "goal.grasp_yaw_deg (line 43): "),
+    (("  crown: {radius_m: 0.10, height_m: 0.12, wall_m: 0.005}", ""),
+     "goal.place_on (line 42): needs a hat with a hollow crown"),
     (("duration_s: 3.0", "duration_s: 3.0\nduration_bounds_s: [2.0, 1.0]"),
-     "duration_bounds_s (line 39): lower bound 2 s is not below the upper bound 1 s"),
-    (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 39): obstacles are supported for planar "
-                                                                     "arms only"),
+     "duration_bounds_s (line 48): lower bound 2 s is not below the upper bound 1 s"),
+    (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 48): obstacles are supported for planar "
+                                                                      "arms only"),
 ])
 def test_bad_spatial_files_name_the_field(change, message):
     text = TALOS.read_text()
@@ -107,7 +119,9 @@ def test_bad_spatial_files_name_the_field(change, message):
 
 def test_an_unreachable_spatial_goal_is_reported_before_any_solver(tmp_path):
     path = tmp_path / "far.yaml"
-    path.write_text(TALOS.read_text().replace("position_m: [-0.2127, 0.0595, 1.5976]", "position_m: [0.0, 0.04, 3.0]"))
+    text = TALOS.read_text()
+    goal = text[text.index("goal:\n"):text.index("duration_s:")]
+    path.write_text(text.replace(goal, "goal: {position_m: [0.0, 0.04, 3.0], rpy_deg: [-90, 0, -75]}\n"))
     result = run_cli("solve", path, "--out", tmp_path / "out", "--no-plots")
     assert result.returncode == 1 and "Traceback" not in result.stderr
     report = json.loads((tmp_path / "out" / "talos_hat" / "report.json").read_text())

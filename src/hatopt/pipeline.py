@@ -102,6 +102,10 @@ def path_constraint(task: Task) -> PathConstraint | None:
 
         stage("fitting capsules to the robot's collision meshes")
         function, names = body_clearance_function(task.body_proxies)
+        if task.place_on is not None:
+            from hatopt.planners.descent import body_with_descent
+
+            return body_with_descent(task, function, names, CLEARANCE_GUARD_M)
         return PathConstraint(function, names, CLEARANCE_GUARD_M)
     return None
 

@@ -95,7 +95,9 @@ def placement_issues(problem) -> list:
     at = ("goal", "place_on")
     name = problem.goal.place_on
     if not problem.robot.planar:
-        return [Issue(at, "place_on is for planar arms (for now); give position_m and rpy_deg")]
+        return _spatial_placement_issues(problem)
+    if problem.goal.grasp_yaw_deg is not None:
+        return [Issue(("goal", "grasp_yaw_deg"), "is for arms in 3-D (a planar arm holds the brim in its plane)")]
     obstacles = problem.scene.obstacles if problem.scene is not None else {}
     if name not in obstacles:
         hint = closest(name, list(obstacles))
@@ -114,4 +116,22 @@ def placement_issues(problem) -> list:
                           f"{'turned box' if shape.type == 'box' else shape.type}",
                       see=(("scene", "obstacles", name),))]
     problem.goal._rest = resting_pose(section, name, shape)
+    return []
+
+
+def _spatial_placement_issues(problem) -> list:
+    """``place_on`` for an arm in 3-D: a link of the robot with collision meshes, a hollow hat;
+    with none, the resting pose (``body.resting``) is set on the goal."""
+    from hatopt.body.resting import resting_on
+    from hatopt.problem.messages import Issue
+
+    at = ("goal", "place_on")
+    if problem.hat is None or not problem.hat_section().hollow:
+        return [Issue(at, "needs a hat with a hollow crown (hat.brim, hat.crown: radius_m, height_m, wall_m)",
+                      see=(("hat",),))]
+    yaw = problem.goal.grasp_yaw_deg if problem.goal.grasp_yaw_deg is not None else 0.0
+    try:
+        problem.goal._rest = resting_on(problem.hat_section(), problem.robot.name, problem.goal.place_on, yaw)
+    except ValueError as exc:
+        return [Issue(at, str(exc))]
     return []

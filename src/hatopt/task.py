@@ -53,7 +53,10 @@ class Task:
             return None
         from hatopt.body.collision import body_collision
 
-        return body_collision(self.problem.robot.name, self.problem.robot.joints, self.model)
+        section = self.problem.hat_section()
+        hat = section if section is not None and section.hollow else None  # a shape: it is checked too
+        return body_collision(self.problem.robot.name, self.problem.robot.joints, self.model, hat=hat,
+                              target=self.place_on)
 
     @cached_property
     def body_proxies(self):
@@ -63,7 +66,19 @@ class Task:
             return None
         from hatopt.body.proxies import fit_proxies
 
-        return fit_proxies(self.body)
+        return fit_proxies(self.body, anchors=self.anchors())
+
+    def anchors(self) -> list[np.ndarray]:
+        """Configurations a plan passes through: the start and the goal's IK solution the baseline
+        takes (the optimiser's first warm start ends there), for the joint ranges of
+        ``body.proxies`` to hold where they can."""
+        from hatopt.planners.goal_ik import goal_configurations
+
+        try:
+            best, _ = goal_configurations(self)
+        except ValueError:  # an unreachable goal: reported by the planners
+            return [self.q_start]
+        return [self.q_start, best.q]
 
     @cached_property
     def body_gate(self):

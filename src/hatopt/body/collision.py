@@ -49,6 +49,7 @@ class Pair:
     links: tuple[str, str]  # the links (frames) they are attached to
     kind: str  # "moving/fixed" or "moving/moving"
     rest_distance: float  # coal mesh distance at the reference pose, m (0 when the meshes intersect)
+    required_m: float = 0.0  # the clearance the gate asks; < 0: contact allowed that deep (the crown on the head)
 
     @property
     def label(self) -> str:
@@ -70,9 +71,15 @@ class BodyCollision:
     in_contact: list[Pair] = field(default_factory=list)  # excluded: touching at the reference pose
     adjacent: list[tuple[str, str]] = field(default_factory=list)  # excluded: adjacent (geometry names)
     out_of_reach: list[tuple[str, str]] = field(default_factory=list)  # excluded: can never meet
+    hat: tuple[int, ...] = ()  # geometry indices of the hat's pieces (``body.hat_shape``), if any
+    hat_section: object = None  # the hat's HatSection (its pieces' dimensions)
+    target: str | None = None  # the link the hat is put on (its crown's inside may touch it)
+    in_hand: list[tuple[str, str, float]] = field(default_factory=list)  # hat piece, hand piece, distance
 
     def link(self, index: int) -> str:
-        """The link (frame) a geometry is attached to."""
+        """The link (frame) a geometry is attached to; a hat piece's own name (``hat/brim``)."""
+        if index in self.hat:
+            return self.geometry.geometryObjects[index].name
         return self.model.frames[self.geometry.geometryObjects[index].parentFrame].name
 
     def summary(self) -> list[str]:
@@ -86,6 +93,12 @@ class BodyCollision:
                   f"{kinds.count('moving/moving')} moving/moving); excluded: {len(self.adjacent)} adjacent, "
                   f"{len(self.out_of_reach)} out of reach, {len(self.in_contact)} in contact at rest")]
         lines += [f"in contact at rest: {p.label} ({p.rest_distance * 1e3:.1f} mm)" for p in self.in_contact]
+        if self.in_hand:
+            piece, hand, d = min(self.in_hand, key=lambda item: item[2])
+            lines.append(f"the hat in the hand: {len(self.hat)} pieces; closest to the hand {piece} vs {hand}, "
+                         + (f"{d * 1e3:.1f} mm apart" if d > 0 else "touching or inside"))
+        if self.target is not None:
+            lines.append(f"the hat goes on {self.target}: the crown's inside may touch it (<= 1 mm deep), nothing else")
         return lines
 
 
@@ -152,24 +165,51 @@ def _point_distance(point: np.ndarray, g: pin.GeometryObject, placement: pin.SE3
     return d + tiny
 
 
+def add_hat(model: pin.Model, geom: pin.GeometryModel, section) -> tuple[int, ...]:
+    """Attach the hat's pieces (``body.hat_shape.hat_meshes``) to the model's gripper frame;
+    their geometry indices."""
+    from hatopt.body.hat_shape import hat_meshes
+    from hatopt.model.robots import GRIPPER_FRAME
+
+    fid = model.getFrameId(GRIPPER_FRAME)
+    frame = model.frames[fid]
+    return tuple(geom.addGeometryObject(pin.GeometryObject(name, frame.parentJoint, fid, frame.placement, mesh))
+                 for name, mesh, _, _ in hat_meshes(section))
+
+
 def body_collision(robot: str, joints, model: pin.Model | None = None, contact_tolerance_m: float = 0.0,
-                   reach_slack_m: float = 0.05) -> BodyCollision:
+                   reach_slack_m: float = 0.05, hat=None, target: str | None = None) -> BodyCollision:
     """The reduced collision geometry of the arm moving ``joints`` of ``robot`` and its pairs.
 
     See the module docstring for which pairs are kept. ``model``: the reduced arm model to
     attach the geometry to (default: built here; ``loaded_arm``'s is accepted). Pairs are
     ordered moving piece by moving piece, in geometry order.
+
+    ``hat``: a hollow hat's ``HatSection``; its pieces ride on the gripper frame and pair with
+    every piece but the hand's own (which holds it: their distances are ``in_hand``).
+    ``target``: the link the hat is put on; the crown's inside may touch its pieces up to
+    ``CONTACT_PENETRATION_M`` deep (``Pair.required_m``).
     """
+    from hatopt.checks.geometry import CONTACT_PENETRATION_M
+    from hatopt.body.hat_shape import CONTACT_PIECES, PREFIX
+
     full_robot = _example_robot(robot)
     full = full_robot.model
     model, geom, q_ref = reduced_collision_model(robot, joints, model)
+    hat_pieces = add_hat(model, geom, hat) if hat is not None else ()
     objects = geom.geometryObjects
     full_joint = {g.name: g.parentJoint for g in full_robot.collision_model.geometryObjects}
-    body = [full_joint[g.name] for g in objects]
+    body = [full_joint.get(g.name, -1) for g in objects]  # -1: the hat, a body of its own
     moving = np.array([g.parentJoint > 0 for g in objects])
+    if target is not None and not any(model.frames[g.parentFrame].name == target and g.parentJoint == 0
+                                      for g in objects):
+        fixed = sorted({model.frames[g.parentFrame].name for g in objects if g.parentJoint == 0})
+        raise ValueError(f"{robot} has no fixed collision body {target!r}; its fixed bodies are {', '.join(fixed)}")
 
     def adjacent(a: int, b: int) -> bool:
         ja, jb = body[a], body[b]
+        if ja < 0 or jb < 0:
+            return False
         return ja == jb or full.parents[ja] == jb or full.parents[jb] == ja
 
     data = model.createData()
@@ -191,8 +231,10 @@ def body_collision(robot: str, joints, model: pin.Model | None = None, contact_t
     candidates, adjacent_pairs, unreachable = [], [], []
     for a in map(int, np.flatnonzero(moving)):
         for b in range(len(objects)):
-            if b == a or (moving[b] and b < a) or objects[b].parentJoint == objects[a].parentJoint:
-                continue  # each moving/moving pair once; no pair within one rigid body of the arm
+            if b == a or (moving[b] and not _first(a, b, hat_pieces)):
+                continue  # each moving/moving pair once, the hat's piece first
+            if objects[b].parentJoint == objects[a].parentJoint:
+                continue  # no pair within one rigid body of the arm (the hat and the hand holding it)
             names = (objects[a].name, objects[b].name)
             if adjacent(a, b):
                 adjacent_pairs.append(names)
@@ -201,16 +243,32 @@ def body_collision(robot: str, joints, model: pin.Model | None = None, contact_t
             else:
                 candidates.append((int(a), int(b)))
 
+    def link(i: int) -> str:
+        return objects[i].name if i in hat_pieces else model.frames[objects[i].parentFrame].name
+
     rest = _mesh_distances(model, geom, candidates, q_ref)
     kept, touching = [], []
     for (a, b), d in zip(candidates, rest):
-        pair = Pair(a, b, (objects[a].name, objects[b].name),
-                    (model.frames[objects[a].parentFrame].name, model.frames[objects[b].parentFrame].name),
-                    "moving/moving" if moving[b] else "moving/fixed", float(d))
+        contact = (a in hat_pieces and objects[a].name.removeprefix(PREFIX) in CONTACT_PIECES
+                   and not moving[b] and link(b) == target)
+        pair = Pair(a, b, (objects[a].name, objects[b].name), (link(a), link(b)),
+                    "moving/moving" if moving[b] else "moving/fixed", float(d),
+                    -CONTACT_PENETRATION_M if contact else 0.0)
         (touching if d <= contact_tolerance_m else kept).append(pair)
+    hand = [(a, b) for a in hat_pieces for b in range(len(objects))
+            if b not in hat_pieces and objects[b].parentJoint == objects[a].parentJoint]
+    in_hand = [(objects[a].name, link(b), float(d)) for (a, b), d in zip(hand, _mesh_distances(model, geom, hand, q_ref))]
     _set_pairs(geom, kept)
     return BodyCollision(robot, tuple(joints), model, geom, q_ref, moving,
-                         tuple(full.names[j] for j in body), kept, touching, adjacent_pairs, unreachable)
+                         tuple(full.names[j] if j >= 0 else "hat" for j in body), kept, touching, adjacent_pairs,
+                         unreachable, hat_pieces, hat if hat_pieces else None, target, in_hand)
+
+
+def _first(a: int, b: int, hat: tuple[int, ...]) -> bool:
+    """Whether moving/moving pair (a, b) is listed as such: a hat piece first, else in index order."""
+    if (a in hat) != (b in hat):
+        return a in hat
+    return b > a
 
 
 def _set_pairs(geom: pin.GeometryModel, pairs) -> None:

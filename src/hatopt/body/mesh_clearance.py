@@ -333,13 +333,20 @@ def mesh_clearance(body: BodyCollision, trajectory, rate_hz: float = 1000.0) -> 
 
 def clearance_verdicts(result: MeshClearance, margin_m: float = 0.0) -> list[str]:
     """One line per pair closer than ``margin_m`` (closest first), e.g.
-    ``"clearance: arm_left_7_link vs torso_2_link 12.3 mm inside at 1.234 s"``; empty if none."""
+    ``"clearance: arm_left_7_link vs torso_2_link 12.3 mm inside at 1.234 s"``; empty if none.
+    A pair whose ``required_m`` is negative (the crown's inside on the head it is put on) may be
+    that deep inside instead."""
+    def required(m: PairMinimum) -> float:
+        return m.pair.required_m if m.pair.required_m < 0 else margin_m
+
     lines = []
-    for m in sorted(result.per_pair, key=lambda m: m.distance_m):
-        if m.distance_m >= margin_m:
+    for m in sorted(result.per_pair, key=lambda m: m.distance_m - required(m)):
+        if m.distance_m >= required(m):
             break
         if m.distance_m < 0:
             what = f"{-m.distance_m * 1e3:.1f} mm inside"
+            if required(m) < 0:
+                what += f", deeper than the {-required(m) * 1e3:g} mm allowed"
         elif m.distance_m == 0:
             what = "meshes intersect"
         else:

@@ -265,7 +265,8 @@ def _covered(collision: BodyCollision, index: int, capsules: list[Capsule], edge
 COARSE = 8  # the joint-range grid is first computed at every 8th point (see _joint_ranges)
 
 
-def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float) -> tuple[list[JointRange], list[str]]:
+def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, anchors=()
+                         ) -> tuple[list[JointRange], list[str]]:
     """:func:`_joint_ranges`, kept in the compile cache's folder by a hash of what it depends on
     (the robot, the arm, the pairs, the limits, the reference pose and the step): the grid costs
     ~15 s on Talos. A cache that cannot be read or written is only not used."""
@@ -279,7 +280,8 @@ def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float)
     key = hashlib.sha256(json.dumps([collision.robot, list(collision.joints), [p.names for p in pairs], step_rad,
                                      np.round(collision.q_ref, 12).tolist(),
                                      np.round(model.lowerPositionLimit, 12).tolist(),
-                                     np.round(model.upperPositionLimit, 12).tolist(), 1]).encode()).hexdigest()[:24]
+                                     np.round(model.upperPositionLimit, 12).tolist(), 1,
+                                     [np.round(a, 9).tolist() for a in anchors]]).encode()).hexdigest()[:24]
     path = cache_dir() / f"joint_ranges_{key}.json"
     try:
         stored = json.loads(path.read_text())
@@ -287,7 +289,7 @@ def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float)
                 for r in stored["ranges"]], list(stored["uncovered"])
     except (OSError, ValueError, KeyError, TypeError):
         pass
-    ranges, uncovered = _joint_ranges(collision, pairs, step_rad)
+    ranges, uncovered = _joint_ranges(collision, pairs, step_rad, anchors=anchors)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         temporary = path.with_suffix(f".{os.getpid()}.tmp")
@@ -299,8 +301,8 @@ def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float)
     return ranges, uncovered
 
 
-def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_joints: int = 2
-                  ) -> tuple[list[JointRange], list[str]]:
+def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_joints: int = 2,
+                  anchors=()) -> tuple[list[JointRange], list[str]]:
     """Joint ranges that keep the moving/moving mesh ``pairs`` apart, and the pairs none can.
 
     Between two pieces of the arm the relative pose depends only on the joints between them; with
@@ -310,7 +312,9 @@ def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_jo
     from joint j's origin), so every configuration within the grid's cells is at least the
     nearest grid point's distance minus ``margin`` = Σ_j step/2 · R_j. The joints are kept in a box
     of the grid around the reference pose where the distance exceeds the margin at every grid
-    point, grown one step at a time on each side in turn for as long as it stays clear."""
+    point, grown one step at a time on each side in turn for as long as it stays clear. With
+    ``anchors`` (configurations the motion must reach: its start, its goal), the box starts as
+    the smallest one holding them and the reference pose, when that box is clear."""
     model, geometry = collision.model, collision.geometry
     objects = geometry.geometryObjects
     groups: dict = {}
@@ -369,6 +373,12 @@ def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_jo
             if not clear[tuple(lo)]:
                 uncovered += labels
                 continue
+            if anchors:  # start from the box around the reference pose and the anchors, if it is clear
+                cells = [[int(np.argmin(np.abs(g - a[i]))) for i, g in zip(index, grids)] for a in anchors]
+                box_lo = [min([lo[k]] + [c[k] for c in cells]) for k in range(len(grids))]
+                box_hi = [max([hi[k]] + [c[k] for c in cells]) for k in range(len(grids))]
+                if clear[tuple(slice(a, b + 1) for a, b in zip(box_lo, box_hi))].all():
+                    lo, hi = box_lo, box_hi
             growing = True
             while growing:  # grow the box one grid step at a time, each side in turn, while all of it is clear
                 growing = False
@@ -393,7 +403,7 @@ def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_jo
 
 def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float = 0.2,
                 split_min_volume_m3: float = 0.005, split_edge_m: float = 0.03,
-                rest_tolerance_m: float = 0.0, range_step_rad: float = 0.02) -> ProxySet:
+                rest_tolerance_m: float = 0.0, range_step_rad: float = 0.02, anchors=()) -> ProxySet:
     """Capsules for every body in ``collision.pairs`` and the capsule pairs (module docstring).
 
     The arm's bodies, fixed bodies whose pieces' hulls exceed ``split_min_volume_m3`` (5 L:
@@ -405,12 +415,14 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
     listed in ``overlapping_at_rest``). A mesh pair of the arm that the remaining capsule pairs
     do not cover (one piece inside capsules whose pairs with all of the other body's are kept)
     is kept apart by a joint range instead where its pieces are at most two joints apart
-    (:func:`_joint_ranges`, grid spacing ``range_step_rad``); the others are listed in
-    ``uncovered`` (the gate alone judges them).
+    (:func:`_joint_ranges`, grid spacing ``range_step_rad``, holding the ``anchors``
+    configurations where it can); the others are listed in ``uncovered`` (the gate alone judges them).
     """
     objects = collision.geometry.geometryObjects
 
-    def key(i: int):  # the arm's rigid bodies; the rest of the body link by link
+    def key(i: int):  # the arm's rigid bodies; the rest of the body link by link; the hat: crown, brim
+        if i in collision.hat:
+            return ("hat", hat_body(objects[i].name))
         j = objects[i].parentJoint
         return ("joint", j) if j > 0 else ("link", objects[i].parentFrame)
 
@@ -420,10 +432,14 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
         if key(i) in used_keys:
             groups.setdefault(key(i), []).append(i)
     proxies, bodies, body_of = [], {}, {}
-    for indices in groups.values():
-        name = collision.link(indices[0])
-        capsules, volume = _capsules_for(collision, indices, max_capsules, min_gain, split_min_volume_m3,
-                                         split_edge_m)
+    for group, indices in groups.items():
+        if group[0] == "hat":
+            name, capsules = group[1], _hat_capsules(collision, group[1])
+            volume = sum(c.volume for c in capsules)
+        else:
+            name = collision.link(indices[0])
+            capsules, volume = _capsules_for(collision, indices, max_capsules, min_gain, split_min_volume_m3,
+                                             split_edge_m)
         joint = objects[indices[0]].parentJoint
         first = len(proxies)
         for c_index, capsule in enumerate(capsules):
@@ -459,9 +475,26 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
         if not (_covered(collision, p.second, safe_b, split_edge_m) or _covered(collision, p.first, safe_a, split_edge_m)):
             open_pairs.append(p)
     moving = [p for p in open_pairs if p.kind == "moving/moving"]
-    result.joint_ranges, result.uncovered = _cached_joint_ranges(collision, moving, range_step_rad)
+    result.joint_ranges, result.uncovered = _cached_joint_ranges(collision, moving, range_step_rad, tuple(anchors))
     result.uncovered += [p.label for p in open_pairs if p.kind != "moving/moving"]
     return result
+
+
+def hat_body(piece: str) -> str:
+    """The proxy body of a hat piece (``hat/brim`` -> ``hat_brim``; the crown's pieces -> ``hat_crown``)."""
+    return "hat_brim" if piece.endswith("brim") else "hat_crown"
+
+
+def _hat_capsules(collision: BodyCollision, body: str) -> list[Capsule]:
+    """The hat's capsules (``body.hat_shape.hat_capsules``, every point of the hat inside) in the
+    frame of the joint that carries the gripper."""
+    from hatopt.body.hat_shape import PREFIX, hat_capsules
+    from hatopt.model.robots import GRIPPER_FRAME
+
+    model = collision.model
+    M = model.frames[model.getFrameId(GRIPPER_FRAME)].placement
+    capsules = hat_capsules(collision.hat_section)[PREFIX + body.removeprefix("hat_")]
+    return [c.transformed(M.rotation, M.translation) for c in capsules]
 
 
 def _joint_frame(model: pin.Model, joint: int) -> int:

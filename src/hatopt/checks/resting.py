@@ -1,6 +1,6 @@
 """Is the hat on the head? The resting condition and the final descent, measured from a plan.
 
-For ``goal: {place_on: head}`` (planar), independently of how the goal pose was computed
+For ``goal: {place_on: head}`` (planar; in 3-D the same on the head link's meshes), independently of how the goal pose was computed
 (``hatopt.placement``) and of the optimiser's constraints (``planners.descent``):
 
 * **resting** at the plan's final configuration (``pin.framesForwardKinematics``): the crown's
@@ -55,6 +55,8 @@ def head_axis_x(shape) -> float:
 
 def check_placement(task, trajectory) -> tuple[dict, list[str]]:
     """``(figures, violations)`` of the resting condition and the descent (see the module docstring)."""
+    if not task.planar:
+        return _check_spatial(task, trajectory)
     problem, model = task.problem, task.model
     goal, section = problem.goal, problem.hat_section()
     shape = problem.scene.obstacles[goal.place_on]
@@ -98,6 +100,78 @@ def check_placement(task, trajectory) -> tuple[dict, list[str]]:
                           "max_tilt_deg": float(np.degrees(np.max(np.abs(tilts[start:]))))}
     if abs(lateral[worst]) > goal.lateral_tol_m + TOL:
         violations.append(f"descent: the crown's axis strays {abs(lateral[worst]) * 1000:.1f} mm from the "
+                          f"{goal.place_on}'s axis at {times[start + worst]:.3f} s, over the last "
+                          f"{goal.descent_m * 100:g} cm (at most {goal.lateral_tol_m * 1000:g} mm)")
+    return figures, violations
+
+
+def axis_points_3d(model, section, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World position of the crown's axis point at the opening, and the crown's axis tilt from
+    vertical (deg), at each configuration of ``qs`` (an arm in 3-D)."""
+    data = model.createData()
+    fid = model.getFrameId(GRIPPER_FRAME)
+    local = np.array([section.axis_x, section.brim_thickness / 2, 0.0])
+    points, tilts = [], []
+    for q in np.atleast_2d(qs):
+        pin.framesForwardKinematics(model, data, q)
+        M = data.oMf[fid]
+        points.append(M.rotation @ local + M.translation)
+        up = -M.rotation[:, 1]  # the crown's axis, from the opening to the top
+        tilts.append(math.degrees(math.atan2(math.hypot(up[0], up[1]), up[2])))
+    return np.array(points), np.array(tilts)
+
+
+def _contact_distance(task, q) -> float:
+    """The smallest signed mesh clearance (the gate's, ``body.mesh_clearance``) between the crown's
+    inside and the head it is put on, at configuration q."""
+    gate, body = task.body_gate, task.body
+    pairs = [p for p in body.pairs if p.required_m < 0]
+    geom_data = body.geometry.createData()
+    pin.updateGeometryPlacements(gate.model, gate.data, body.geometry, geom_data, np.asarray(q, float))
+    return min(gate.signed(p.first, p.second, geom_data.oMg[p.first], geom_data.oMg[p.second]) for p in pairs)
+
+
+def _check_spatial(task, trajectory) -> tuple[dict, list[str]]:
+    """:func:`check_placement` for an arm in 3-D: the head is the link ``goal.place_on``, its axis
+    the vertical through its top (``body.resting.head_top`` of its meshes, recomputed here)."""
+    from hatopt.body.resting import head_pieces, head_top
+
+    problem, model = task.problem, task.model
+    goal, section = problem.goal, problem.hat_section()
+    top = head_top(head_pieces(problem.robot.name, goal.place_on))
+    violations = []
+    q_end = trajectory.sample([trajectory.duration])["q"][0]
+    (point,), (tilt,) = axis_points_3d(model, section, q_end[None])
+    offset = float(np.hypot(*(point[:2] - top[:2])))
+    contact = _contact_distance(task, q_end)
+    figures = {"axis_offset_m": offset, "brim_tilt_deg": float(tilt), "crown_inside_distance_m": contact,
+               "opening_z_m": float(point[2]), "head_top_m": [float(v) for v in top]}
+    if offset > AXIS_TOL_M + TOL:
+        violations.append(f"resting: the crown's axis is {offset * 1000:.1f} mm from the {goal.place_on}'s top")
+    if tilt > LEVEL_TOL_DEG + TOL:
+        violations.append(f"resting: the brim is tilted {tilt:.2f}° (at most {LEVEL_TOL_DEG:g}°)")
+    if contact > TOUCH_TOL_M + TOL:
+        violations.append(f"resting: the crown's inside is {contact * 1000:.2f} mm above the {goal.place_on}, "
+                          f"not on it")
+    elif contact < -CONTACT_PENETRATION_M - TOL:
+        violations.append(f"resting: the crown's inside presses {-contact * 1000:.2f} mm into the {goal.place_on} "
+                          f"(at most {CONTACT_PENETRATION_M * 1000:g} mm)")
+    t0 = float(trajectory.knots[0])
+    times = t0 + np.linspace(0.0, trajectory.duration, max(2, math.ceil(trajectory.duration * RATE_HZ) + 1))
+    points, tilts = axis_points_3d(model, section, trajectory.sample(times)["q"])
+    above = np.flatnonzero(points[:, 2] - points[-1, 2] >= goal.descent_m)
+    if above.size == 0:
+        figures["descent"] = None
+        violations.append(f"descent: the hat is never {goal.descent_m * 100:g} cm above its resting height, so it "
+                          f"does not come down onto the {goal.place_on} along the crown's axis")
+        return figures, violations
+    start = int(above[-1])
+    lateral = np.hypot(points[start:, 0] - top[0], points[start:, 1] - top[1])
+    worst = int(np.argmax(lateral))
+    figures["descent"] = {"from_time_s": float(times[start]), "max_lateral_m": float(lateral[worst]),
+                          "at_time_s": float(times[start + worst]), "max_tilt_deg": float(np.max(tilts[start:]))}
+    if lateral[worst] > goal.lateral_tol_m + TOL:
+        violations.append(f"descent: the crown's axis strays {lateral[worst] * 1000:.1f} mm from the "
                           f"{goal.place_on}'s axis at {times[start + worst]:.3f} s, over the last "
                           f"{goal.descent_m * 100:g} cm (at most {goal.lateral_tol_m * 1000:g} mm)")
     return figures, violations

@@ -241,9 +241,10 @@ def body_clearance(task: Task, trajectory: Trajectory):
     from hatopt.body.mesh_clearance import clearance_verdicts
 
     found = task.body_gate.along(trajectory, rate_hz=CLEARANCE_RATE_HZ)
-    closest = sorted(found.per_pair, key=lambda m: m.distance_m)[:BODY_PAIRS_REPORTED]
+    clearing = [m for m in found.per_pair if m.pair.required_m >= 0]  # not the crown's inside on the head
+    closest = sorted(clearing, key=lambda m: m.distance_m)[:BODY_PAIRS_REPORTED]
     pairs = [{"pair": m.label, "distance_m": m.distance_m, "time_s": m.time_s} for m in closest]
-    minimum = None if found.minimum is None else found.minimum.distance_m
+    minimum = min((m.distance_m for m in clearing), default=None)
     return minimum, pairs, len(found.per_pair), clearance_verdicts(found)
 
 

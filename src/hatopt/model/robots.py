@@ -177,12 +177,14 @@ def example_robot_joints(name: str) -> list[str]:
     return [model.names[j] for j in range(1, model.njoints) if model.joints[j].shortname() != "JointModelFreeFlyer"]
 
 
-def loaded_arm(name: str, joints: Sequence[str], tip_frame: str, payload: Payload | None = None) -> pin.Model:
+def loaded_arm(name: str, joints: Sequence[str], tip_frame: str, payload: Payload | None = None,
+               grasp: pin.SE3 | None = None) -> pin.Model:
     """An arm cut out of an example-robot-data robot: ``joints`` move, every other joint
     (the floating base too) is locked at the robot's reference configuration ``q0``.
 
     The URDF's position, velocity and effort limits are kept. A ``gripper`` frame is added at
-    ``tip_frame`` (and the payload, when given, is attached there with a ``hat`` frame), so
+    ``tip_frame``, or at ``grasp`` in it (where the hat is held, e.g. between the fingertips), and
+    the payload, when given, is attached there with a ``hat`` frame, so
     that goals name the same frames as for planar arms. Raises ``ValueError`` naming an unknown
     joint or frame, with the names that exist.
     """
@@ -200,8 +202,9 @@ def loaded_arm(name: str, joints: Sequence[str], tip_frame: str, payload: Payloa
         raise ValueError(f"the joints kept from {name} must be 1-DOF revolute or prismatic joints")
     model.name = f"{name}_arm"
     tip = model.frames[model.getFrameId(tip_frame)]
-    model.addFrame(pin.Frame(GRIPPER_FRAME, tip.parentJoint, tip.placement, pin.FrameType.OP_FRAME))
+    held = tip.placement if grasp is None else tip.placement * grasp
+    model.addFrame(pin.Frame(GRIPPER_FRAME, tip.parentJoint, held, pin.FrameType.OP_FRAME))
     if payload is not None:
-        model.appendBodyToJoint(tip.parentJoint, payload.spatial_inertia(), tip.placement)
-        model.addFrame(pin.Frame(PAYLOAD_FRAME, tip.parentJoint, tip.placement, pin.FrameType.BODY))
+        model.appendBodyToJoint(tip.parentJoint, payload.spatial_inertia(), held)
+        model.addFrame(pin.Frame(PAYLOAD_FRAME, tip.parentJoint, held, pin.FrameType.BODY))
     return model

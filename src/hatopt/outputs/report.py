@@ -252,11 +252,20 @@ def markdown(report: dict, figures=()) -> str:
             lines.append("")
     if "resting" in report:
         rest = report["resting"]
-        lines += [f"**Resting pose** (computed from the shapes): the crown's axis at x = {rest['axis_x_m']:.4f} m, "
-                  f"the opening at y = {rest['opening_y_m']:.4f} m ({rest['contact']}; the {rest['obstacle']} "
-                  f"reaches {1000 * rest['head_inside_crown_m']:.1f} mm into the crown), the gripper at "
-                  f"({rest['gripper_position_m'][0]:.4f}, {rest['gripper_position_m'][1]:.4f}) m, "
-                  f"{rest['gripper_orientation_deg']:g}°.", ""]
+        if "axis_xy_m" in rest:  # in 3-D, on the head link's meshes
+            (ax, ay), grip = rest["axis_xy_m"], rest["gripper_position_m"]
+            lines += [f"**Resting pose** (computed from the meshes): the crown's axis vertical through the top of "
+                      f"{rest['obstacle']} ({ax:.4f}, {ay:.4f}, {rest['head_top_z_m']:.4f}) m, the opening at "
+                      f"z = {rest['opening_z_m']:.4f} m ({rest['contact']} touches first; the head reaches "
+                      f"{1000 * rest['head_inside_crown_m']:.1f} mm into the crown), the gripper at "
+                      f"({grip[0]:.4f}, {grip[1]:.4f}, {grip[2]:.4f}) m, holding the brim from yaw "
+                      f"{rest['grasp_yaw_deg']:g}°.", ""]
+        else:
+            lines += [f"**Resting pose** (computed from the shapes): the crown's axis at x = {rest['axis_x_m']:.4f} m, "
+                      f"the opening at y = {rest['opening_y_m']:.4f} m ({rest['contact']}; the {rest['obstacle']} "
+                      f"reaches {1000 * rest['head_inside_crown_m']:.1f} mm into the crown), the gripper at "
+                      f"({rest['gripper_position_m'][0]:.4f}, {rest['gripper_position_m'][1]:.4f}) m, "
+                      f"{rest['gripper_orientation_deg']:g}°.", ""]
         for name, p in report["planners"].items():
             descent = (p.get("placement") or {}).get("descent")
             if descent:

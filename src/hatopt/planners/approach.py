@@ -51,8 +51,18 @@ def approach_warm_start(task, baseline: Trajectory) -> Trajectory:
     lifted resting pose, or ``baseline`` itself when the lifted pose has no IK solution."""
     goal, rest = task.problem.goal, task.placement
     q1 = baseline.sample([baseline.duration])["q"][0]
-    lifted = np.asarray(rest.gripper_position_m) + np.array([0.0, goal.descent_m + LIFT_ABOVE_DESCENT_M])
-    solutions = planar_ik(task.model, lifted, task.goal.angle_rad, frame=task.goal.frame)
+    lift = goal.descent_m + LIFT_ABOVE_DESCENT_M
+    if task.planar:
+        lifted = np.asarray(rest.gripper_position_m) + np.array([0.0, lift])
+        solutions = planar_ik(task.model, lifted, task.goal.angle_rad, frame=task.goal.frame)
+    else:
+        from hatopt.planners.spatial_ik import spatial_ik
+
+        lifted = np.asarray(rest.gripper_position_m) + np.array([0.0, 0.0, lift])
+        try:
+            solutions = spatial_ik(task.model, task.goal.frame, lifted, task.goal.rotation, q1)
+        except ValueError:  # unreachable, or only outside the joint limits
+            solutions = []
     if not solutions:
         return baseline
     q_above = min((s.q for s in solutions), key=lambda q: float(np.linalg.norm(q - q1)))

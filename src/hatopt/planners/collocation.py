@@ -615,6 +615,7 @@ def transcribe_and_solve(
         mask = None
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
     previous = None  # the last round's NLP and solution, whose multipliers warm-start the next
+    first = (warm_start, scales)  # where a round restarts when the last one went through the body
     for round_ in range(1, 100):
         nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
         spent["build"] += time.perf_counter() - t_build
@@ -643,6 +644,8 @@ def transcribe_and_solve(
             mask = hull.with_intervals(mask, broken, round_)
         warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
         previous = (nlp, sol)
+        if lazy and rows.deepest(constraint, Q, missing) > rows.RESTART_DEPTH_M:
+            (warm_start, scales), previous = first, None
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6)

@@ -38,6 +38,8 @@ WINDOW_GAP = 1e-6  # the hull's rows stop just before the descent's first node
 def descent_rows(task, sym):
     """``(function q -> rows, names, lower, windows)`` of the descent constraints of ``task``
     (``task.placement`` set), for :func:`hatopt.pipeline.path_constraint`."""
+    if not task.planar:
+        return _spatial_descent_rows(task, sym)
     goal, rest = task.problem.goal, task.placement
     section = task.problem.hat_section()
     q = casadi.SX.sym("q", task.model.nq)
@@ -81,3 +83,56 @@ def with_descent(task, clearance, names: list[str], guard: float) -> PathConstra
     both = casadi.Function("path", [q], [casadi.vertcat(clearance(q), descent(q))], ["q"], ["g"])
     return PathConstraint(both, names + descent_names, np.array(lower + descent_lower),
                           tuple(clearance_windows) + windows)
+
+
+def _spatial_descent_rows(task, sym):
+    """The descent in 3-D: the axis point's horizontal offset from the resting axis within a
+    square inscribed in the ``lateral_tol_m`` circle, the crown's axis (gripper -y) within
+    :data:`LEVEL_TOL_DEG` of vertical (its horizontal components within a square inscribed in
+    that cone), the stretch starting ``descent_m`` above the resting height."""
+    goal, rest = task.problem.goal, task.placement
+    section = task.problem.hat_section()
+    q = casadi.SX.sym("q", task.model.nq)
+    p, R = sym.frame_placement(GRIPPER_FRAME)(q)
+    local = casadi.DM([section.axis_x, section.brim_thickness / 2, 0.0])
+    point = p + casadi.mtimes(R, local)
+    tol = (goal.lateral_tol_m - LATERAL_GUARD_M) / math.sqrt(2)
+    level = math.sin(math.radians(LEVEL_TOL_DEG)) / math.sqrt(2)
+    dx, dy = point[0] - rest.axis_xy_m[0], point[1] - rest.axis_xy_m[1]
+    tx, ty = R[0, 1], R[1, 1]  # the gripper's y axis, horizontal part (0 when the crown is upright)
+    rows = casadi.vertcat(tol - dx, tol + dx, tol - dy, tol + dy, level - tx, level + tx, level - ty, level + ty,
+                          point[2] - rest.opening_z_m - goal.descent_m - HEIGHT_GUARD_M)
+    names = ["descent/x+", "descent/x-", "descent/y+", "descent/y-", "descent/level x+", "descent/level x-",
+             "descent/level y+", "descent/level y-", "descent/start height"]
+    start = 1.0 - goal.descent_time_fraction
+    windows = ((start, 1.0),) * 8 + ((start, start),)
+    return casadi.Function("descent", [q], [rows], ["q"], ["c"]), names, [0.0] * 9, windows
+
+
+def head_bodies(body, target: str) -> set[str]:
+    """The links rigidly fixed to ``target`` in the full robot (Talos's head camera ``rgbd_link`` on
+    ``head_2_link``): the head the hat comes down over, whose capsules a brim cannot clear there."""
+    objects = body.geometry.geometryObjects
+    joint = {body.rigid_body[i] for i, g in enumerate(objects) if not body.moving[i] and body.link(i) == target}
+    return {body.link(i) for i in range(len(objects)) if not body.moving[i] and body.rigid_body[i] in joint}
+
+
+def body_with_descent(task, clearance, names: list[str], guard: float) -> PathConstraint:
+    """The body's capsule rows (``clearance``, ``names`` as ``body.proxies``) and the descent rows:
+    the hat's capsules against the head it goes on (and what is fixed to it, :func:`head_bodies`)
+    only until the descent starts (then the descent rows keep the crown on the head's axis and
+    the gate judges the meshes), every other row throughout."""
+    start = 1.0 - task.problem.goal.descent_time_fraction
+    head = head_bodies(task.body, task.place_on)
+    proxies = {p.name: p for p in task.body_proxies.proxies}
+    windows = []
+    for name in names:
+        parts = name.split("/")
+        bodies = {proxies[part].body for part in parts if part in proxies}
+        on_head = len(parts) == 2 and bool(bodies & head) and any(b.startswith("hat_") for b in bodies)
+        windows.append((0.0, start - WINDOW_GAP) if on_head else (0.0, 1.0))
+    descent, descent_names, descent_lower, descent_windows = descent_rows(task, SymbolicModel(task.model))
+    q = casadi.SX.sym("q", task.model.nq)
+    both = casadi.Function("path", [q], [casadi.vertcat(clearance(q), descent(q))], ["q"], ["g"])
+    return PathConstraint(both, names + descent_names, np.array([guard] * len(names) + descent_lower),
+                          tuple(windows) + descent_windows)

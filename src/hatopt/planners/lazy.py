@@ -26,6 +26,10 @@ NEIGHBOURS = 2  # and the same row at this many nodes either side of each such n
 MAX_ROUNDS = 8  # after this many additions every row is imposed
 VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
 REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan (with_rows)
+# a round whose plan passes this deep through rows it did not impose (Talos's hand and hat 16 cm
+# into its thigh, falling with gravity) is not a warm start: the next round starts from the first one's
+RESTART_DEPTH_M = 0.02
+ALWAYS_PREFIX = "range:"  # rows imposed at every node from the start (body.proxies' joint ranges)
 
 
 def dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
@@ -43,8 +47,17 @@ def initial_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray)
     descent) everywhere and the others near binding at the configurations ``Q`` (n x nodes)."""
     values = constraint.values(Q)
     near = dilate(values < constraint.lower_per_row[:, None] + ACTIVATION_M)
-    active = allowed & (near | constraint.windowed[:, None])
+    always = np.array([name.startswith(ALWAYS_PREFIX) for name in constraint.names])  # joint ranges: cheap
+    active = allowed & (near | constraint.windowed[:, None] | always[:, None])
     return replace(constraint, active=active)
+
+
+def deepest(constraint: PathConstraint, Q: np.ndarray, missing: np.ndarray) -> float:
+    """How far below its bound the worst of the ``missing`` rows is at ``Q`` (0 if none)."""
+    if not missing.any():
+        return 0.0
+    gap = constraint.lower_per_row[:, None] - constraint.values(Q)
+    return float(np.max(gap[missing]))
 
 
 def missing_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray) -> np.ndarray:

@@ -209,7 +209,7 @@ def _locate(loc: tuple, where: Where, exact: bool = False) -> int | None:
     return None
 
 
-_UNION_TAGS = {"<number>", "<list>", "<integer>", "<string>", "<free>", "<planar>", "<spatial>"}
+_UNION_TAGS = {"<number>", "<list>", "<integer>", "<string>", "<free>", "<planar>", "<spatial>", "<place_on>"}
 
 
 def _union_site(view: SchemaView, prefix: tuple) -> bool:

@@ -21,7 +21,7 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Discriminator, Field, PrivateAttr, Tag, create_model, field_validator, model_validator
+from pydantic import Discriminator, Field, PrivateAttr, Tag, create_model, field_validator, model_serializer, model_validator
 
 from hatopt.model.robots import GRIPPER_FRAME, PAYLOAD_FRAME, Payload, example_robot_joints, loaded_arm, planar_arm
 from hatopt.planners.backends import BACKENDS
@@ -159,6 +159,16 @@ class PlanarArm(Strict):
             raise Issues(issues)
 
 
+class Grasp(Strict):
+    """A frame in the robot's ``tip_frame``: position (m) and roll-pitch-yaw (deg, as SpatialGoal)."""
+
+    position_m: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+
+    def placement(self) -> pin.SE3:
+        return pin.SE3(pin.rpy.rpyToMatrix(*np.radians(self.rpy_deg)), np.asarray(self.position_m, float))
+
+
 class LoadedArm(Strict):
     """An arm cut out of a robot of ``example-robot-data`` (a humanoid's arm, a manipulator).
 
@@ -172,7 +182,10 @@ class LoadedArm(Strict):
     type: Literal["example-robot-data"]
     name: str  # as for example_robot_data.load, e.g. talos, g1, panda
     joints: list[str] = Field(min_length=1, max_length=MAX_LINKS)
-    tip_frame: str  # the frame holding the hat (it gets the name "gripper")
+    tip_frame: str  # the frame holding the hat (the gripper frame is here, or at grasp in it)
+    # where the hat's brim edge is held, in tip_frame (e.g. between the fingertips): the gripper
+    # frame of the hat's conventions (x along the brim to the crown's axis, the crown on -y)
+    grasp: Grasp | None = None
 
     @property
     def n_joints(self) -> int:
@@ -184,7 +197,8 @@ class LoadedArm(Strict):
 
     def build_model(self, payload: Payload | None, name: str) -> pin.Model:
         """The arm cut out of the robot, with the hat at the tip frame (see ``robots.loaded_arm``)."""
-        return loaded_arm(self.name, self.joints, self.tip_frame, payload)
+        grasp = None if self.grasp is None else self.grasp.placement()
+        return loaded_arm(self.name, self.joints, self.tip_frame, payload, grasp)
 
     def check(self, problem: Problem, shared: list[Issue]) -> None:
         """Raise :class:`Issues` for unknown joints or frames, a start of the wrong length or outside
@@ -281,8 +295,11 @@ class SpatialGoal(Strict):
 
 
 class PlaceOnGoal(Strict):
-    """The hat put on an obstacle of the scene (the head): the resting pose follows from the geometry
-    (``hatopt.placement``), and the motion ends with a descent along the crown's axis.
+    """The hat put on a head: an obstacle of the scene (planar arms, ``hatopt.placement``) or a link
+    of the humanoid with collision meshes (arms in 3-D, ``hatopt.body.resting``). The resting
+    pose follows from the geometry, and the motion ends with a descent along the crown's axis.
+    In 3-D, ``grasp_yaw_deg`` is the world yaw of the gripper's x axis (from the grip to the
+    crown's axis) at rest: the side the arm holds the hat from.
 
     ``descent_m``: the final stretch over which the crown's axis stays within ``lateral_tol_m`` of
     its resting line (checked by ``verify``); the optimiser imposes it over the last
@@ -292,7 +309,15 @@ class PlaceOnGoal(Strict):
     kind: ClassVar[str] = "planar"
     frame: ClassVar[str] = GRIPPER_FRAME
 
-    place_on: str  # an obstacle's name in scene.obstacles
+    place_on: str  # an obstacle's name in scene.obstacles; in 3-D a link of the robot (head_2_link)
+    grasp_yaw_deg: Finite | None = None  # 3-D only; default 0 (the grip on the -x side, behind the head)
+
+    @model_serializer(mode="wrap")
+    def _without_absent_yaw(self, handler):  # a planar goal dumps as before (no grasp_yaw_deg: null)
+        data = handler(self)
+        if data.get("grasp_yaw_deg", 0) is None:
+            data.pop("grasp_yaw_deg")
+        return data
     descent_m: Positive = 0.05
     lateral_tol_m: Positive = 0.002
     descent_time_fraction: Annotated[float, StrictValue(), Field(gt=0, lt=1)] = 0.25
@@ -315,6 +340,8 @@ class PlaceOnGoal(Strict):
         return self.resting.gripper_orientation_deg
 
     def rotation(self) -> np.ndarray:
+        if hasattr(self.resting, "rotation"):  # in 3-D
+            return self.resting.rotation()
         return pin.utils.rotate("z", math.radians(self.orientation_deg))
 
 

@@ -97,7 +97,12 @@ def hat_from_problem(problem, frame: str | None = None, placement: pin.SE3 | Non
     if brim_thickness is None:
         brim_thickness = section.brim_thickness
     radius = section.brim_radius
-    return HatShape(frame=frame, placement=placement if placement is not None else brim_edge_placement(radius),
+    if placement is None:
+        placement = brim_edge_placement(radius)
+        grasp = getattr(problem.robot, "grasp", None)
+        if grasp is not None and frame == getattr(problem.robot, "tip_frame", None):
+            placement = grasp.placement() * placement  # the gripper frame is at the grasp in tip_frame
+    return HatShape(frame=frame, placement=placement,
                     brim_radius=radius, brim_thickness=float(brim_thickness),
                     crown_radius=section.outer_half_width, crown_height=section.crown_height)
 
