@@ -174,3 +174,29 @@ def test_spatial_descent_rows_match_the_kinematics():
         assert rows[3] == pytest.approx(tol + (point[1] - rest.axis_xy_m[1]))
         assert rows[5] == pytest.approx(math.sin(math.radians(1)) / math.sqrt(2) + M.rotation[0, 1])
         assert rows[8] == pytest.approx(point[2] - rest.opening_z_m - goal.descent_m - 1e-3)
+
+
+def test_the_baseline_comes_in_sideways_and_presses_the_crown_into_the_head():
+    """The quintic to the IK of Talos's resting pose, judged in 3-D (``checks.resting`` and the
+    mesh gate with the hat): it ends resting (axis through the head's top, brim level, the crown's
+    inside on the mesh) but comes in 50 mm off the head's axis and presses the crown's inside
+    deeper than the 1 mm allowed: the collision the baseline is known to make."""
+    from conftest import ROOT
+    from hatopt.checks.diagnose import precheck
+    from hatopt.checks.resting import check_placement
+    from hatopt.checks.verify import body_clearance
+    from hatopt.planners.baseline import plan_baseline
+    from hatopt.problem import load_problem
+    from hatopt.task import resolve
+
+    task = resolve(load_problem(ROOT / "problems" / "talos_hat.yaml"))
+    trajectory = plan_baseline(task, precheck(task)).trajectory
+    figures, violations = check_placement(task, trajectory)
+    assert figures["axis_offset_m"] < 1e-9 and figures["brim_tilt_deg"] < 1e-9
+    assert 0 <= figures["crown_inside_distance_m"] < 1e-5  # resting on the mesh, at the computed height
+    assert figures["descent"]["max_lateral_m"] == pytest.approx(0.0504, abs=5e-4)
+    assert [v.split(":")[0] for v in violations] == ["descent"]
+    _, pairs, checked, inside = body_clearance(task, trajectory)
+    assert checked == 682 and pairs[0]["pair"] == "hat/crown_wall vs head_2_link"
+    assert len(inside) == 1 and inside[0].startswith("clearance: hat/crown_inside vs head_2_link")
+    assert "deeper than the 1 mm allowed" in inside[0]

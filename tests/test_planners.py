@@ -38,11 +38,14 @@ def test_quintic_derivatives_and_torques_match_finite_differences_and_rnea(hat_3
         np.testing.assert_allclose(s["tau"][i], pin.rnea(model, data, s["q"][i], s["v"][i], s["a"][i]), atol=1e-12)
 
 
-# talos_hat takes minutes (the body's capsules); its verdicts are tested in tests/test_spatial.py (slow)
-FEASIBLE = [p for p in PROBLEMS if p.stem != "talos_hat"]
+# talos_hat takes minutes (the body's capsules); its verdicts are tested in tests/test_spatial.py (slow);
+# hat_3r_min_time's free-duration solve with the head and torso takes two minutes (`pytest -m slow`;
+# its minimum time is also checked by test_beyond's pareto and test_backends' Fatrop/Ipopt cases)
+FEASIBLE = [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem == "hat_3r_min_time" else [])
+            for p in PROBLEMS if p.stem != "talos_hat"]
 
 
-@pytest.mark.parametrize("path", FEASIBLE, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", FEASIBLE)
 def test_optimum_is_feasible_and_beats_a_feasible_baseline(path):
     run = solved(path)
     verdict = run.verdict

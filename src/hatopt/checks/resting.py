@@ -32,20 +32,27 @@ RATE_HZ = 1000.0
 TOL = 1e-6  # numerical slack on every threshold
 
 
-def axis_points(model, section, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World xy of the crown's axis point at the opening, and the brim's tilt (rad, 0 = level with
-    the grip on the +x side), at each configuration of ``qs``."""
+def _axis_poses(model, section, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World position of the crown's axis point at the opening (n, 3) and the gripper's rotation
+    (n, 3, 3) at each configuration of ``qs`` (Pinocchio's forward kinematics)."""
     data = model.createData()
     fid = model.getFrameId(GRIPPER_FRAME)
     local = np.array([section.axis_x, section.brim_thickness / 2, 0.0])
-    points, tilts = [], []
+    points, rotations = [], []
     for q in np.atleast_2d(qs):
         pin.framesForwardKinematics(model, data, q)
         M = data.oMf[fid]
-        points.append((M.rotation @ local + M.translation)[:2])
-        x_axis = M.rotation[:2, 0]
-        tilts.append(math.atan2(-x_axis[1], -x_axis[0]))  # the gripper's x points along -x at rest
-    return np.array(points), np.array(tilts)
+        points.append(M.rotation @ local + M.translation)
+        rotations.append(M.rotation.copy())
+    return np.array(points), np.array(rotations)
+
+
+def axis_points(model, section, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World xy of the crown's axis point at the opening, and the brim's tilt (rad, 0 = level with
+    the grip on the +x side), at each configuration of ``qs``."""
+    points, rotations = _axis_poses(model, section, qs)
+    x_axis = rotations[:, :2, 0]  # the gripper's x points along -x at rest
+    return points[:, :2], np.arctan2(-x_axis[:, 1], -x_axis[:, 0])
 
 
 def head_axis_x(shape) -> float:
@@ -60,7 +67,6 @@ def check_placement(task, trajectory) -> tuple[dict, list[str]]:
     problem, model = task.problem, task.model
     goal, section = problem.goal, problem.hat_section()
     shape = problem.scene.obstacles[goal.place_on]
-    violations = []
 
     q_end = trajectory.sample([trajectory.duration])["q"][0]
     (point,), (tilt,) = axis_points(model, section, q_end[None])
@@ -71,36 +77,46 @@ def check_placement(task, trajectory) -> tuple[dict, list[str]]:
     contact = min(distances[f"{part}/{goal.place_on}"] for part in CONTACT_PARTS)
     figures = {"axis_offset_m": offset, "brim_tilt_deg": math.degrees(tilt), "crown_inside_distance_m": contact,
                "opening_y_m": float(point[1])}
-    if abs(offset) > AXIS_TOL_M + TOL:
+    times = _sample_times(trajectory)
+    points, tilts = axis_points(model, section, trajectory.sample(times)["q"])
+    return judged(goal, figures, abs(offset), abs(math.degrees(tilt)), contact, times, points[:, 1],
+                  np.abs(points[:, 0] - axis_x), np.degrees(np.abs(tilts)))
+
+
+def _sample_times(trajectory) -> np.ndarray:
+    t0 = float(trajectory.knots[0])
+    return t0 + np.linspace(0.0, trajectory.duration, max(2, math.ceil(trajectory.duration * RATE_HZ) + 1))
+
+
+def judged(goal, figures: dict, offset: float, tilt_deg: float, contact: float, times, heights, laterals,
+           tilts_deg) -> tuple[dict, list[str]]:
+    """``(figures, violations)`` from the measurements: at rest the axis ``offset`` from the head's
+    top, the brim's ``tilt_deg`` and the crown's inside ``contact`` distance; along the motion,
+    per sample time, the axis point's height, its distance from the head's axis and the tilt."""
+    violations = []
+    if offset > AXIS_TOL_M + TOL:
         violations.append(f"resting: the crown's axis is {offset * 1000:.1f} mm from the {goal.place_on}'s top")
-    if abs(math.degrees(tilt)) > LEVEL_TOL_DEG + TOL:
-        violations.append(f"resting: the brim is tilted {math.degrees(tilt):.2f}° (at most {LEVEL_TOL_DEG:g}°)")
+    if tilt_deg > LEVEL_TOL_DEG + TOL:
+        violations.append(f"resting: the brim is tilted {tilt_deg:.2f}° (at most {LEVEL_TOL_DEG:g}°)")
     if contact > TOUCH_TOL_M + TOL:
         violations.append(f"resting: the crown's inside is {contact * 1000:.2f} mm above the {goal.place_on}, "
                           f"not on it")
     elif contact < -CONTACT_PENETRATION_M - TOL:
         violations.append(f"resting: the crown's inside presses {-contact * 1000:.2f} mm into the {goal.place_on} "
                           f"(at most {CONTACT_PENETRATION_M * 1000:g} mm)")
-
-    t0 = float(trajectory.knots[0])
-    times = t0 + np.linspace(0.0, trajectory.duration, max(2, math.ceil(trajectory.duration * RATE_HZ) + 1))
-    points, tilts = axis_points(model, section, trajectory.sample(times)["q"])
-    height = points[:, 1] - points[-1, 1]
-    above = np.flatnonzero(height >= goal.descent_m)
+    above = np.flatnonzero(heights - heights[-1] >= goal.descent_m)
     if above.size == 0:
         figures["descent"] = None
         violations.append(f"descent: the hat is never {goal.descent_m * 100:g} cm above its resting height, so it "
                           f"does not come down onto the {goal.place_on} along the crown's axis")
         return figures, violations
     start = int(above[-1])
-    lateral = points[start:, 0] - axis_x
-    worst = int(np.argmax(np.abs(lateral)))
-    figures["descent"] = {"from_time_s": float(times[start]), "max_lateral_m": float(abs(lateral[worst])),
-                          "at_time_s": float(times[start + worst]),
-                          "max_tilt_deg": float(np.degrees(np.max(np.abs(tilts[start:]))))}
-    if abs(lateral[worst]) > goal.lateral_tol_m + TOL:
-        violations.append(f"descent: the crown's axis strays {abs(lateral[worst]) * 1000:.1f} mm from the "
-                          f"{goal.place_on}'s axis at {times[start + worst]:.3f} s, over the last "
+    worst = start + int(np.argmax(laterals[start:]))
+    figures["descent"] = {"from_time_s": float(times[start]), "max_lateral_m": float(laterals[worst]),
+                          "at_time_s": float(times[worst]), "max_tilt_deg": float(np.max(tilts_deg[start:]))}
+    if laterals[worst] > goal.lateral_tol_m + TOL:
+        violations.append(f"descent: the crown's axis strays {laterals[worst] * 1000:.1f} mm from the "
+                          f"{goal.place_on}'s axis at {times[worst]:.3f} s, over the last "
                           f"{goal.descent_m * 100:g} cm (at most {goal.lateral_tol_m * 1000:g} mm)")
     return figures, violations
 
@@ -108,17 +124,9 @@ def check_placement(task, trajectory) -> tuple[dict, list[str]]:
 def axis_points_3d(model, section, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World position of the crown's axis point at the opening, and the crown's axis tilt from
     vertical (deg), at each configuration of ``qs`` (an arm in 3-D)."""
-    data = model.createData()
-    fid = model.getFrameId(GRIPPER_FRAME)
-    local = np.array([section.axis_x, section.brim_thickness / 2, 0.0])
-    points, tilts = [], []
-    for q in np.atleast_2d(qs):
-        pin.framesForwardKinematics(model, data, q)
-        M = data.oMf[fid]
-        points.append(M.rotation @ local + M.translation)
-        up = -M.rotation[:, 1]  # the crown's axis, from the opening to the top
-        tilts.append(math.degrees(math.atan2(math.hypot(up[0], up[1]), up[2])))
-    return np.array(points), np.array(tilts)
+    points, rotations = _axis_poses(model, section, qs)
+    up = -rotations[:, :, 1]  # the crown's axis, from the opening to the top
+    return points, np.degrees(np.arctan2(np.hypot(up[:, 0], up[:, 1]), up[:, 2]))
 
 
 def _contact_distance(task, q) -> float:
@@ -139,39 +147,13 @@ def _check_spatial(task, trajectory) -> tuple[dict, list[str]]:
     problem, model = task.problem, task.model
     goal, section = problem.goal, problem.hat_section()
     top = head_top(head_pieces(problem.robot.name, goal.place_on))
-    violations = []
     q_end = trajectory.sample([trajectory.duration])["q"][0]
     (point,), (tilt,) = axis_points_3d(model, section, q_end[None])
     offset = float(np.hypot(*(point[:2] - top[:2])))
     contact = _contact_distance(task, q_end)
     figures = {"axis_offset_m": offset, "brim_tilt_deg": float(tilt), "crown_inside_distance_m": contact,
                "opening_z_m": float(point[2]), "head_top_m": [float(v) for v in top]}
-    if offset > AXIS_TOL_M + TOL:
-        violations.append(f"resting: the crown's axis is {offset * 1000:.1f} mm from the {goal.place_on}'s top")
-    if tilt > LEVEL_TOL_DEG + TOL:
-        violations.append(f"resting: the brim is tilted {tilt:.2f}° (at most {LEVEL_TOL_DEG:g}°)")
-    if contact > TOUCH_TOL_M + TOL:
-        violations.append(f"resting: the crown's inside is {contact * 1000:.2f} mm above the {goal.place_on}, "
-                          f"not on it")
-    elif contact < -CONTACT_PENETRATION_M - TOL:
-        violations.append(f"resting: the crown's inside presses {-contact * 1000:.2f} mm into the {goal.place_on} "
-                          f"(at most {CONTACT_PENETRATION_M * 1000:g} mm)")
-    t0 = float(trajectory.knots[0])
-    times = t0 + np.linspace(0.0, trajectory.duration, max(2, math.ceil(trajectory.duration * RATE_HZ) + 1))
+    times = _sample_times(trajectory)
     points, tilts = axis_points_3d(model, section, trajectory.sample(times)["q"])
-    above = np.flatnonzero(points[:, 2] - points[-1, 2] >= goal.descent_m)
-    if above.size == 0:
-        figures["descent"] = None
-        violations.append(f"descent: the hat is never {goal.descent_m * 100:g} cm above its resting height, so it "
-                          f"does not come down onto the {goal.place_on} along the crown's axis")
-        return figures, violations
-    start = int(above[-1])
-    lateral = np.hypot(points[start:, 0] - top[0], points[start:, 1] - top[1])
-    worst = int(np.argmax(lateral))
-    figures["descent"] = {"from_time_s": float(times[start]), "max_lateral_m": float(lateral[worst]),
-                          "at_time_s": float(times[start + worst]), "max_tilt_deg": float(np.max(tilts[start:]))}
-    if lateral[worst] > goal.lateral_tol_m + TOL:
-        violations.append(f"descent: the crown's axis strays {lateral[worst] * 1000:.1f} mm from the "
-                          f"{goal.place_on}'s axis at {times[start + worst]:.3f} s, over the last "
-                          f"{goal.descent_m * 100:g} cm (at most {goal.lateral_tol_m * 1000:g} mm)")
-    return figures, violations
+    return judged(goal, figures, offset, float(tilt), contact, times, points[:, 2],
+                  np.hypot(points[:, 0] - top[0], points[:, 1] - top[1]), tilts)
