@@ -110,3 +110,17 @@ def test_a_perturbed_start_keeps_the_boundary_conditions_and_its_derivatives():
     data = task.model.createData()
     for q, v, a, tau in zip(s["q"], s["v"], s["a"], s["tau"]):
         np.testing.assert_allclose(pin.rnea(task.model, data, q, v, a), tau, atol=1e-12)
+
+
+def test_a_sweep_worker_solves_its_starts_itself(monkeypatch):
+    """A Dask worker is a daemonic process, which may not start the multistart's process pool
+    ("daemonic processes are not allowed to have children", a shoulder_torque variant): there the
+    starts run in the worker itself."""
+    import multiprocessing
+    from types import SimpleNamespace
+
+    from hatopt.planners import multistart
+
+    assert multistart.pool_size(4, 3) == min(3, multiprocessing.cpu_count())
+    monkeypatch.setattr(multistart.multiprocessing, "current_process", lambda: SimpleNamespace(daemon=True))
+    assert multistart.pool_size(4, 3) == 1

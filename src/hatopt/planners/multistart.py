@@ -157,6 +157,15 @@ def _solve_in_worker(problem, start: WarmStart, duration: float, scales: dict):
     return _solve_one(task, start, duration, path_constraint(task), scales)
 
 
+def pool_size(wanted: int, starts: int) -> int:
+    """Processes for the starts: ``multistart.workers``, at most one per start and core; one (this
+    process) inside a daemonic process, such as a Dask worker of ``hatopt sweep``, which may not
+    have children (and already has its core)."""
+    if multiprocessing.current_process().daemon:
+        return 1
+    return max(1, min(wanted, starts, multiprocessing.cpu_count()))
+
+
 def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_constraint: PathConstraint | None,
                  scales: dict, on_start=None, parallel: bool = True) -> list[StartOutcome]:
     """Solve every start (the first is already solved by the caller and not in ``starts``) on
@@ -164,7 +173,7 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
     ``parallel`` is false), within the budget."""
     settings = task.problem.multistart
     deadline = time.monotonic() + settings.budget_s
-    workers = max(1, min(settings.workers, len(starts), multiprocessing.cpu_count())) if parallel else 1
+    workers = pool_size(settings.workers, len(starts)) if parallel else 1
     outcomes = [StartOutcome(s, None) for s in starts]
     if workers == 1:
         for outcome in outcomes:
