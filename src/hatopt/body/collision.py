@@ -78,9 +78,7 @@ class BodyCollision:
 
     def link(self, index: int) -> str:
         """The link (frame) a geometry is attached to; a hat piece's own name (``hat/brim``)."""
-        if index in self.hat:
-            return self.geometry.geometryObjects[index].name
-        return self.model.frames[self.geometry.geometryObjects[index].parentFrame].name
+        return _link_name(self.model, self.geometry, self.hat, index)
 
     def summary(self) -> list[str]:
         """Counts and the excluded-at-rest pairs, as report lines."""
@@ -244,7 +242,7 @@ def body_collision(robot: str, joints, model: pin.Model | None = None, contact_t
                 candidates.append((int(a), int(b)))
 
     def link(i: int) -> str:
-        return objects[i].name if i in hat_pieces else model.frames[objects[i].parentFrame].name
+        return _link_name(model, geom, hat_pieces, i)
 
     rest = _mesh_distances(model, geom, candidates, q_ref)
     kept, touching = [], []
@@ -262,6 +260,12 @@ def body_collision(robot: str, joints, model: pin.Model | None = None, contact_t
     return BodyCollision(robot, tuple(joints), model, geom, q_ref, moving,
                          tuple(full.names[j] if j >= 0 else "hat" for j in body), kept, touching, adjacent_pairs,
                          unreachable, hat_pieces, hat if hat_pieces else None, target, in_hand)
+
+
+def _link_name(model: pin.Model, geom: pin.GeometryModel, hat: tuple[int, ...], index: int) -> str:
+    """The link (frame) geometry ``index`` is attached to, or a hat piece's own name."""
+    g = geom.geometryObjects[index]
+    return g.name if index in hat else model.frames[g.parentFrame].name
 
 
 def _first(a: int, b: int, hat: tuple[int, ...]) -> bool:
