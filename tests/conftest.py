@@ -38,6 +38,32 @@ class Solved:
 
 _cache: dict = {}
 
+# problems whose full solve takes a minute here and which several fast tests solve: the tests of
+# one run on one xdist worker (`--dist loadgroup` in pyproject's addopts), so `solved` solves it
+# once per run instead of once per worker that happens to get one of them
+SHARED_SOLVES = ("hat_3r", "hat_3r_head", "hat_3r_weak_shoulder")
+
+
+def shares_solve(item) -> str | None:
+    """The shared problem an item solves: its `path`/`name` parameter, or a `solves` marker."""
+    marker = item.get_closest_marker("solves")
+    if marker is not None:
+        return marker.args[0]
+    params = getattr(item, "callspec", None)
+    for key in ("path", "name"):
+        value = params.params.get(key) if params else None
+        stem = Path(value).stem if isinstance(value, (str, Path)) else None
+        if stem in SHARED_SOLVES:
+            return stem
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        stem = shares_solve(item)
+        if stem is not None:
+            item.add_marker(pytest.mark.xdist_group(stem))
+
 
 def solved(path: Path, **updates) -> Solved:
     """Solve ``path`` (with top-level field ``updates`` such as a transcription), cached."""

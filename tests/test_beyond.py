@@ -105,6 +105,7 @@ def test_refinement_reaches_the_requested_tolerance():
     assert run.verdict.feasible, run.verdict.violations
 
 
+@pytest.mark.solves("hat_3r_head")
 def test_head_problem_baseline_hits_the_head_and_the_optimum_keeps_every_required_clearance():
     run = solved(ROOT / "problems" / "hat_3r_head.yaml")
     problem, model = run.problem, run.model

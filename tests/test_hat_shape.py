@@ -147,6 +147,7 @@ def test_place_on_errors_name_the_field():
         parse_problem(solid, "x.yaml")
 
 
+@pytest.mark.solves("hat_3r_head")
 def test_the_report_carries_the_computed_resting_pose():
     run = solved(HEAD_FILE)
     from hatopt.outputs.report import build_report
@@ -170,6 +171,7 @@ def _axis_points(model, section, qs):
     return np.array(out)
 
 
+@pytest.mark.solves("hat_3r_head")
 def test_the_optimum_descends_along_the_crowns_axis_and_rests_on_the_head():
     run = solved(HEAD_FILE)
     assert run.verdict.feasible, run.verdict.violations
@@ -185,6 +187,7 @@ def test_the_optimum_descends_along_the_crowns_axis_and_rests_on_the_head():
     assert abs(placement["crown_inside_distance_m"]) < 1e-6 and placement["descent"]["max_lateral_m"] <= 0.002
 
 
+@pytest.mark.solves("hat_3r_head")
 def test_the_gate_allows_the_crowns_inside_on_the_head_and_flags_brim_and_arm_contacts():
     run = solved(HEAD_FILE)
     task = run.task

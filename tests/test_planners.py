@@ -76,6 +76,7 @@ def test_hermite_simpson_defect_falls_at_least_eightfold_per_doubling():
     assert defects[1] / defects[2] >= 8, defects
 
 
+@pytest.mark.solves("hat_3r_weak_shoulder")
 def test_baseline_torque_violation_is_named_by_joint_and_time_and_optimum_stays_within():
     run = solved(ROOT / "problems" / "hat_3r_weak_shoulder.yaml")
     assert not run.baseline_verdict.feasible

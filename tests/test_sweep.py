@@ -23,7 +23,7 @@ from hatopt.checks.diagnose import precheck  # noqa: E402
 from hatopt.pipeline import plan  # noqa: E402
 from hatopt.studies.axes import SweepError, load_sweep, problem_hash  # noqa: E402
 from hatopt.studies.store import ResultStore  # noqa: E402
-from hatopt.studies.sweep import assign_workers, make_chunks, run_sweep, structure_key, warm_up  # noqa: E402
+from hatopt.studies.sweep import MAX_CHUNK, assign_workers, make_chunks, run_sweep, structure_key, tapered, warm_up  # noqa: E402
 from hatopt.task import resolve  # noqa: E402
 
 HAT = ROOT / "problems" / "tutorial_bare_arm.yaml"
@@ -185,6 +185,19 @@ def test_variants_broadcast_per_joint_values_and_draw_reproducibly(tmp_path):
     assert all(len({w for c, w in zip(chunks, preferred) if structure_key(c[0].problem) == key}) == 1
                for key in {structure_key(v.problem) for v in variants})
     assert ResultStore(tmp_path).read("0" * 64) is None
+
+
+@pytest.mark.parametrize("count, workers", [(20, 2), (20, 1), (7, 2), (1000, 3)])
+def test_a_groups_chunks_shrink_to_single_variants_at_its_end(count, workers):
+    """Every variant once, in order; no chunk above MAX_CHUNK or above a quarter of what is left per
+    worker (rounded up); the group ends with a single variant, so no worker waits long on another."""
+    members = list(range(count))
+    chunks = tapered(members, workers)
+    assert [m for c in chunks for m in c] == members
+    sizes = [len(c) for c in chunks]
+    left = [count - sum(sizes[:i]) for i in range(len(sizes))]
+    assert all(1 <= s <= min(MAX_CHUNK, -(-n // (2 * workers))) for s, n in zip(sizes, left))
+    assert sizes[-1] == 1 and sizes == sorted(sizes, reverse=True)
 
 
 def test_pareto_on_the_cluster_gives_the_serial_points(client):

@@ -134,7 +134,7 @@ def structure_key(problem) -> str:
 def make_chunks(variants: list[Variant], workers: int, group: bool = True, chunk: int | None = None,
                 seed: int = 0) -> list[list[Variant]]:
     """Tasks: with ``group``, each group of one NLP structure cut into chunks (of ``chunk``, or
-    about a group's share per worker, at most MAX_CHUNK), the groups one after the other; without,
+    shrinking ones, :func:`tapered`), the groups one after the other; without,
     one variant per task in a shuffled order (the comparison that measures the grouping)."""
     if not group:
         shuffled = list(variants)
@@ -145,9 +145,25 @@ def make_chunks(variants: list[Variant], workers: int, group: bool = True, chunk
         groups.setdefault(structure_key(variant.problem), []).append(variant)
     chunks = []
     for members in groups.values():
-        size = chunk or max(1, min(MAX_CHUNK, math.ceil(len(members) / (2 * max(workers, 1)))))
-        chunks += [members[i : i + size] for i in range(0, len(members), size)]
+        if chunk:
+            chunks += [members[i : i + chunk] for i in range(0, len(members), chunk)]
+        else:
+            chunks += tapered(members, workers)
     return chunks
+
+
+def tapered(members: list, workers: int) -> list[list]:
+    """One group's variants cut into chunks that shrink towards its end: each takes about a quarter
+    of what is left per worker (at most MAX_CHUNK), down to single variants. A worker's queue ends
+    with a group's last chunks, so the workers finish within about one variant of each other instead
+    of one waiting for the other's last full chunk (measured: ~30 s idle per worker with 5-variant
+    chunks at the end, docs/sweeps.md)."""
+    out, i, per = [], 0, 2 * max(workers, 1)
+    while i < len(members):
+        size = max(1, min(MAX_CHUNK, math.ceil((len(members) - i) / per)))
+        out.append(members[i : i + size])
+        i += size
+    return out
 
 
 def assign_workers(chunks: list[list[Variant]], workers: list[str]) -> list[str | None]:
