@@ -98,6 +98,25 @@ class PathConstraint:
         return np.asarray(self.function.map(Q.shape[1])(Q)).reshape(len(self.names), Q.shape[1])
 
 
+class RowSubsets:
+    """Functions of q giving only some rows of an SX path-constraint function, one per row subset.
+
+    A lazy round imposes a few rows at most nodes; calling the whole function on a node's
+    symbolic q inlines every row there (G1's body: 1851 capsule pairs x 61 nodes, 8 GB and
+    minutes of graph building before the unused rows are dropped). Here the function is
+    inlined once on a symbol and each subset's Function keeps only the graph its rows need."""
+
+    def __init__(self, function):
+        self._q = ca.SX.sym("q", function.size1_in(0))
+        self._rows = ca.vertsplit(function(self._q))
+        self._by_subset: dict = {}
+
+    def __call__(self, rows: tuple[int, ...]):
+        if rows not in self._by_subset:
+            self._by_subset[rows] = ca.Function("rows", [self._q], [ca.vertcat(*[self._rows[r] for r in rows])])
+        return self._by_subset[rows]
+
+
 @dataclass
 class CollocationResult:
     """What the solve produced, also when it failed: the last iterate is kept."""
@@ -292,13 +311,14 @@ class Transcription:
             return
         if active is None:
             active = constraint.allowed(self.node_times(1.0))
-        at_node = {}  # g at each node that carries an imposed row, built once per node
+        at_node = {}  # per node that carries imposed rows: row -> g_row there, only the imposed rows
+        subsets = RowSubsets(constraint.function)
+        for k in np.flatnonzero(active.any(axis=0)):
+            rows = tuple(int(r) for r in np.flatnonzero(active[:, k]))
+            at_node[int(k)] = dict(zip(rows, ca.vertsplit(subsets(rows)(self.Q[:, int(k)]))))
         for row in np.flatnonzero(active.any(axis=1)):
             nodes = np.flatnonzero(active[row])
-            for k in nodes:
-                if k not in at_node:
-                    at_node[k] = constraint.function(self.Q[:, int(k)])
-            expr = ca.horzcat(*[at_node[k][int(row)] for k in nodes])
+            expr = ca.horzcat(*[at_node[int(k)][int(row)] for k in nodes])
             name = "descent" if names[row].startswith("descent/") else "clearance"
             self.blocks.append(_Block(name, expr, lower[[row]], np.array([np.inf]), "m", "node", nodes,
                                       row_names=[names[row]]))
