@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from conftest import PROBLEMS, ROOT, solved
+from conftest import PROBLEMS, ROOT, SPATIAL, solved
 
 
-SLOW = {"hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", "talos_hat"}  # a minute or more each: `pytest -m slow`
+SLOW = {"hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", *SPATIAL}  # a minute or more each: `pytest -m slow`
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])

@@ -106,27 +106,37 @@ def test_the_hat_pairs_with_the_body_and_only_its_inside_may_touch_the_head(talo
     assert piece == "hat/brim" and hand.startswith("gripper_left_fingertip") and 0.03 < d < 0.05
 
 
-def test_resting_height_is_where_the_crown_first_touches_the_head_mesh():
+ON_G1 = Hat(brim={"radius_m": 0.12, "thickness_m": 0.008}, crown={"radius_m": 0.08, "height_m": 0.09, "wall_m": 0.004})
+RESTING_CASES = [  # robot, head link, hat, grasp yaw, how deep the head reaches into the crown, first contact
+    pytest.param("talos", "head_2_link", ON_TALOS, -15.0, (0.03, 0.08), "hat/crown_inside", id="talos"),
+    pytest.param("g1", "head_link", ON_G1, -60.0, (0.08, 0.09), "hat/crown_inside_top", id="g1"),  # on its top
+]
+
+
+@pytest.mark.parametrize("robot_name, link, hat, yaw, depth, contact", RESTING_CASES)
+def test_resting_height_is_where_the_crown_first_touches_the_head_mesh(robot_name, link, hat, yaw, depth, contact):
     """Independently of the bisection: at the computed height coal finds the crown's inside within
     0.02 mm of the head mesh and no piece of the hat inside it; 0.1 mm lower it collides; the axis
-    passes through the highest vertex of the head's mesh, read here from example-robot-data."""
+    passes through the highest vertex of the head's mesh, read here from example-robot-data.
+    Talos's head fills the 0.10 m opening 55 mm below its top; G1's head is narrower than its
+    0.08 m opening, so the crown's inner top rests on it."""
     import coal
     import example_robot_data
     import pinocchio as pin
 
     from hatopt.body.resting import resting_on
 
-    rest = resting_on(ON_TALOS.section(), "talos", "head_2_link", -15.0)
-    robot = example_robot_data.load("talos")
+    rest = resting_on(hat.section(), robot_name, link, yaw)
+    robot = example_robot_data.load(robot_name)
     geom = robot.collision_model
-    index = [g.name for g in geom.geometryObjects].index("head_2_link_0")
+    index = [g.name for g in geom.geometryObjects].index(f"{link}_0")
     data, gdata = robot.model.createData(), geom.createData()
     pin.updateGeometryPlacements(robot.model, data, geom, gdata, robot.q0)
     M_head = gdata.oMg[index]
     vertices = np.asarray(geom.geometryObjects[index].geometry.vertices()) @ M_head.rotation.T + M_head.translation
     top = vertices[np.argmax(vertices[:, 2])]
     assert rest.axis_xy_m == pytest.approx(top[:2], abs=1e-9) and rest.head_top_z_m == pytest.approx(top[2])
-    assert 0.03 < rest.depth_m < 0.08  # the head reaches centimetres into the crown
+    assert depth[0] < rest.depth_m < depth[1]  # the head reaches centimetres into the crown
 
     R = pin.rpy.rpyToMatrix(*np.radians(rest.gripper_rpy_deg))
     assert R[:, 1] == pytest.approx([0, 0, -1], abs=1e-12)  # the crown upright
@@ -135,16 +145,34 @@ def test_resting_height_is_where_the_crown_first_touches_the_head_mesh():
     def distances(dz):
         M = coal.Transform3s(R, np.asarray(rest.gripper_position_m) + [0, 0, dz])
         out = {}
-        for name, mesh, _, _ in hat_meshes(ON_TALOS.section()):
+        for name, mesh, _, _ in hat_meshes(hat.section()):
             result = coal.DistanceResult()
             out[name] = coal.distance(mesh, M, head[0], head[1], coal.DistanceRequest(), result)
         return out
 
     at_rest = distances(0.0)
     assert min(at_rest.values()) == pytest.approx(0.0, abs=2e-5)
-    assert min(at_rest, key=at_rest.get) == rest.contact.split(",")[0] == "hat/crown_inside"
+    assert min(at_rest, key=at_rest.get) == rest.contact.split(",")[0] == contact
     lower = distances(-1e-4)
     assert min(lower.values()) <= 0.0
+
+
+@pytest.mark.parametrize("name, expected", [("talos_hat", {"head_2_link", "rgbd_link"}), ("g1_hat", {"head_link"})])
+def test_the_hat_leaves_only_the_head_it_goes_over_during_the_descent(name, expected):
+    """Talos's head camera is fixed to the head and reaches above the crown's opening; G1 has no
+    neck joint, so its torso and chest logo are fixed to the head too, but they stay below the
+    opening: the hat's rows against them stay on throughout the motion."""
+    from conftest import ROOT
+    from hatopt.planners.descent import head_bodies
+    from hatopt.problem import load_problem
+    from hatopt.task import resolve
+
+    task = resolve(load_problem(ROOT / "problems" / f"{name}.yaml"))
+    fixed = head_bodies(task.body, task.place_on)
+    lowest = task.placement.opening_z_m - 2 * max(p.capsule.radius for p in task.body_proxies.proxies
+                                                   if p.body.startswith("hat_"))
+    assert head_bodies(task.body, task.place_on, lowest) == expected
+    assert (fixed - expected) == ({"torso_link", "logo_link"} if name == "g1_hat" else set())
 
 
 def test_spatial_descent_rows_match_the_kinematics():

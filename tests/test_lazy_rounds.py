@@ -121,3 +121,45 @@ def test_joint_ranges_are_imposed_from_the_start_and_a_deep_round_is_measured():
     missing[0, 3] = True
     assert lazy.deepest(first, Q, missing) == pytest.approx(0.5)
     assert lazy.deepest(first, Q, np.zeros((2, 4), bool)) == 0.0
+
+
+def test_a_row_whose_window_starts_later_is_forced_one_that_ends_early_is_lazy():
+    """The descent's rows (window from 0.7 on) are imposed at every node of their window from the
+    start; with ``lazy_windows`` (the body's rows) a clearance row switched off before the end
+    (the hat clear of the head until the descent) is imposed only where it is near binding,
+    inside its window."""
+    q = ca.SX.sym("q", 1)
+    function = ca.Function("g", [q], [ca.vertcat(q[0], q[0], q[0])])
+    constraint = PathConstraint(function, ["hat_crown/head", "descent/x+", "hat_brim/torso"], 0.0,
+                                windows=((0.0, 0.5), (0.7, 1.0), (0.0, 1.0)), lazy_windows=True)
+    times = np.linspace(0.0, 1.0, 11)
+    Q = np.full((1, 11), 1.0)  # far from binding everywhere but at t = 0.2
+    Q[0, 2] = 0.01
+    allowed = constraint.allowed(times)
+    first = lazy.initial_rows(constraint, Q, allowed)
+    assert constraint.windowed.tolist() == [False, True, False]
+    assert np.flatnonzero(first.active[0]).tolist() == [0, 1, 2, 3, 4]  # near t = 0.2 (+2), within [0, 0.5]
+    assert np.flatnonzero(first.active[1]).tolist() == [7, 8, 9, 10]  # the descent: all of its window
+    assert np.flatnonzero(first.active[2]).tolist() == [0, 1, 2, 3, 4]
+    # the planar scenes' rule: every row with a window imposed all through it
+    forced = lazy.initial_rows(replace(constraint, lazy_windows=False), Q, allowed)
+    assert np.flatnonzero(forced.active[0]).tolist() == [0, 1, 2, 3, 4, 5] and (forced.active[1] == first.active[1]).all()
+
+
+def test_the_rows_imposed_at_a_node_are_the_whole_functions_rows():
+    """``RowSubsets``: a node's imposed rows, built from a Function of only those rows, equal the
+    same rows of the whole path function (values and Jacobian) at random configurations."""
+    from hatopt.planners.collocation import RowSubsets
+
+    q = ca.SX.sym("q", 3)
+    whole = ca.Function("g", [q], [ca.vertcat(ca.sin(q[0]) * q[1], q[2] ** 2, ca.cos(q[1] + q[2]), q[0] * q[2])])
+    subsets = RowSubsets(whole)
+    y = ca.SX.sym("y", 3)
+    rng = np.random.default_rng(3)
+    for rows in [(0,), (1, 3), (0, 2, 3), (0, 1, 2, 3)]:
+        part = subsets(rows)(y)
+        check = ca.Function("c", [y], [part, ca.jacobian(part, y), whole(y)[list(rows)], ca.jacobian(whole(y)[list(rows)], y)])
+        for _ in range(3):
+            a, J, b, K = (np.asarray(v) for v in check(rng.normal(size=3)))
+            assert np.array_equal(a, b) and np.array_equal(J, K)
+    assert subsets((1, 3)) is subsets((1, 3))  # built once per subset

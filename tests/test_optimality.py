@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import PROBLEMS, ROOT, solved
+from conftest import PROBLEMS, ROOT, SPATIAL, solved
 from hatopt.checks.active import ACTIVE_FRACTION, active_limits
 from hatopt.pipeline import path_constraint
 from hatopt.planners.optimality import TOLERANCE, optimality_check
 
 # the hat-on-head problems (obstacles, descent) and the 7-joint arm: a minute to several each; `pytest -m slow`
-SLOW = {"hat_3r", "hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", "talos_hat"}
+SLOW = {"hat_3r", "hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", *SPATIAL}
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from conftest import ROOT
+from conftest import ROOT, SPATIAL
 from hatopt.checks.diagnose import ImpossibleProblem, precheck
 from hatopt.checks.verify import verify
 from hatopt.pipeline import baseline_duration, plan
@@ -113,7 +113,7 @@ def test_on_random_arms_the_default_optimum_is_the_pure_effort_optimum(masses, t
     assert default_effort == pytest.approx(pure_effort, rel=1e-3)
 
 
-SLOW_PROBLEMS = {"hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", "talos_hat"}  # `pytest -m slow`
+SLOW_PROBLEMS = {"hat_3r_head", "hat_3r_min_time", "hat_3r_weak_shoulder", *SPATIAL}  # `pytest -m slow`
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW_PROBLEMS

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import PROBLEMS, ROOT, solved
+from conftest import PROBLEMS, ROOT, SPATIAL, solved
 from hatopt.problem import Discretisation as Transcription, Objective
 
 
@@ -38,11 +38,11 @@ def test_quintic_derivatives_and_torques_match_finite_differences_and_rnea(hat_3
         np.testing.assert_allclose(s["tau"][i], pin.rnea(model, data, s["q"][i], s["v"][i], s["a"][i]), atol=1e-12)
 
 
-# talos_hat takes minutes (the body's capsules); its verdicts are tested in tests/test_spatial.py (slow);
+# talos_hat and g1_hat take minutes (the body's capsules); their verdicts are tested in tests/test_spatial.py (slow);
 # hat_3r_min_time's free-duration solve with the head and torso takes two minutes (`pytest -m slow`;
 # its minimum time is also checked by test_beyond's pareto and test_backends' Fatrop/Ipopt cases)
 FEASIBLE = [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem == "hat_3r_min_time" else [])
-            for p in PROBLEMS if p.stem != "talos_hat"]
+            for p in PROBLEMS if p.stem not in SPATIAL]
 
 
 @pytest.mark.parametrize("path", FEASIBLE)

@@ -1,4 +1,4 @@
-"""Arms in 3-D: a 7-joint arm cut out of Talos puts a hat on its own head.
+"""Arms in 3-D: a 7-joint arm cut out of Talos (and of G1) puts a hat on its own head.
 
 The whole pipeline runs as for the planar arms (numerical IK + quintic baseline, collocation,
 independent verification, report and plots), and the results are checked against
@@ -20,6 +20,7 @@ from hatopt.problem import ProblemError, load_problem, parse_problem
 from hatopt.model.robots import _example_robot
 
 TALOS = ROOT / "problems" / "talos_hat.yaml"
+G1 = ROOT / "problems" / "g1_hat.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +29,7 @@ def talos():
 
 
 @pytest.mark.slow  # a Talos solve with the body's and the hat's capsules: minutes
+@pytest.mark.solves("talos_hat")
 def test_the_optimum_puts_the_hat_on_the_head_clear_of_the_body_and_the_baseline_does_not(talos):
     """The optimiser keeps the body's and the hat's capsules (and the wrist's joint ranges) apart
     and brings the crown down the head's axis; coal on the robot's collision meshes and the
@@ -48,26 +50,53 @@ def test_the_optimum_puts_the_hat_on_the_head_clear_of_the_body_and_the_baseline
     assert verdict.effort < 0.6 * baseline.effort  # 411 vs 847 N²m²s measured
 
 
-@pytest.mark.slow  # the same Talos solve
-def test_final_pose_measured_on_the_full_robot(talos):
-    """Put the plan's final joint angles into the full Talos model (not the cut-out arm)."""
-    robot = _example_robot("talos")
+HUMANOIDS = [pytest.param(TALOS, id="talos", marks=pytest.mark.solves("talos_hat")),
+             pytest.param(G1, id="g1", marks=pytest.mark.solves("g1_hat"))]
+
+
+@pytest.mark.slow  # a G1 solve with the body's and the hat's capsules: minutes
+@pytest.mark.solves("g1_hat")
+def test_g1_puts_the_hat_on_its_head_clear_of_its_body():
+    """The second humanoid, judged by the same gate on G1's own meshes (every pair that matters,
+    1 kHz): the optimum clear of the body but the crown's inside resting on the head's top, the
+    crown's axis on the head's within 2 mm over the descent."""
+    run = solved(G1)
+    assert run.result.success
+    verdict = run.verdict
+    assert verdict.feasible, verdict.violations
+    assert verdict.body_pairs_checked > 100 and verdict.min_clearance_m > 0
+    assert verdict.placement["axis_offset_m"] < 5e-3 and abs(verdict.placement["brim_tilt_deg"]) < 1
+    assert -1e-3 <= verdict.placement["crown_inside_distance_m"] <= 5e-4
+    assert verdict.placement["descent"]["max_lateral_m"] <= 2e-3
+    assert verdict.effort < run.baseline_verdict.effort
+
+
+@pytest.mark.slow  # the same solves
+@pytest.mark.parametrize("path", HUMANOIDS)
+def test_final_pose_measured_on_the_full_robot(path):
+    """Put the plan's final joint angles into the full robot's model (not the cut-out arm)."""
+    run = solved(path)
+    problem = run.problem
+    robot = _example_robot(problem.robot.name)
     full, q = robot.model, robot.q0.copy()
-    for name, value in zip(talos.problem.robot.joints, talos.result.trajectory.sample([talos.result.duration_s])["q"][0]):
+    for name, value in zip(problem.robot.joints, run.result.trajectory.sample([run.result.duration_s])["q"][0]):
         q[full.idx_qs[full.getJointId(name)]] = value
     data = full.createData()
     pin.framesForwardKinematics(full, data, q)
-    # the grasp as the file states it, between the fingertips of the full robot's hand
-    placement = data.oMf[full.getFrameId("gripper_left_base_link")] * talos.problem.robot.grasp.placement()
-    assert np.allclose(placement.translation, talos.problem.goal.position_m, atol=1e-6)
-    assert np.linalg.norm(pin.log3(talos.task.goal.rotation.T @ placement.rotation)) < 1e-6
-    # at rest: the gripper's y axis straight down (the crown up), its x axis (along the brim) at yaw -75
+    # the grasp as the file states it, on the full robot's hand
+    placement = data.oMf[full.getFrameId(problem.robot.tip_frame)] * problem.robot.grasp.placement()
+    assert np.allclose(placement.translation, problem.goal.position_m, atol=1e-6)
+    assert np.linalg.norm(pin.log3(run.task.goal.rotation.T @ placement.rotation)) < 1e-6
+    # at rest: the gripper's y axis straight down (the crown up), its x axis (along the brim) at the yaw
+    yaw = np.radians(problem.goal.grasp_yaw_deg)
     assert np.allclose(placement.rotation[:, 1], [0, 0, -1], atol=1e-6)
-    assert np.allclose(placement.rotation[:, 0], [np.cos(np.radians(-75)), np.sin(np.radians(-75)), 0], atol=1e-6)
+    assert np.allclose(placement.rotation[:, 0], [np.cos(yaw), np.sin(yaw), 0], atol=1e-6)
 
 
-@pytest.mark.slow  # the same Talos solve
-def test_torques_are_inverse_dynamics_of_the_motion(talos):
+@pytest.mark.slow  # the same solves
+@pytest.mark.parametrize("path", HUMANOIDS)
+def test_torques_are_inverse_dynamics_of_the_motion(path):
+    talos = solved(path)
     model = talos.model
     data = model.createData()
     trajectory = talos.result.trajectory

@@ -68,6 +68,7 @@ class PathConstraint:
     windows: tuple | None = None
     active: np.ndarray | None = None
     lazy: bool = True
+    lazy_windows: bool = False  # rows whose window starts at 0 are imposed lazily too (see windowed)
 
     @property
     def lower_per_row(self) -> np.ndarray:
@@ -75,9 +76,16 @@ class PathConstraint:
 
     @property
     def windowed(self) -> np.ndarray:
-        """Rows with a time window (the descent): always imposed inside it, never lazily."""
+        """Rows always imposed inside their window, never lazily: every row with a window, or with
+        ``lazy_windows`` only those whose window starts after t = 0 (the descent), a row whose
+        window only ends early (the hat clear of the head until the descent) being a clearance row
+        like the others, imposed lazily within it. The body's rows use that (G1: 35 000 rows
+        imposed in the first round without it, 3300 with it); the planar scenes do not (with it
+        hat_3r_min_time's refined solve hit the iteration cap, 2026-12-22)."""
         if self.windows is None:
             return np.zeros(len(self.names), bool)
+        if self.lazy_windows:
+            return np.array([window[0] > 0.0 for window in self.windows])
         return np.array([tuple(window) != (0.0, 1.0) for window in self.windows])
 
     def allowed(self, times: np.ndarray) -> np.ndarray:

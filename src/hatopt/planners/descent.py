@@ -109,12 +109,20 @@ def _spatial_descent_rows(task, sym):
     return casadi.Function("descent", [q], [rows], ["q"], ["c"]), names, [0.0] * 9, windows
 
 
-def head_bodies(body, target: str) -> set[str]:
+def head_bodies(body, target: str, above_z: float | None = None) -> set[str]:
     """The links rigidly fixed to ``target`` in the full robot (Talos's head camera ``rgbd_link`` on
-    ``head_2_link``): the head the hat comes down over, whose capsules a brim cannot clear there."""
+    ``head_2_link``): the head the hat comes down over, whose capsules a brim cannot clear there.
+    With ``above_z``, only those whose mesh reaches above it (the lowest the hat's capsules come
+    at rest): G1's head has no neck joint, so its torso and chest logo are fixed to it too, but
+    they stay 8 cm and more below the crown's opening (their rows stay on throughout)."""
+    from hatopt.body.resting import head_pieces, head_top
+
     objects = body.geometry.geometryObjects
     joint = {body.rigid_body[i] for i, g in enumerate(objects) if not body.moving[i] and body.link(i) == target}
-    return {body.link(i) for i in range(len(objects)) if not body.moving[i] and body.rigid_body[i] in joint}
+    fixed = {body.link(i) for i in range(len(objects)) if not body.moving[i] and body.rigid_body[i] in joint}
+    if above_z is None:
+        return fixed
+    return {link for link in fixed if link == target or head_top(head_pieces(body.robot, link))[2] > above_z}
 
 
 def body_with_descent(task, clearance, names: list[str], guard: float) -> PathConstraint:
@@ -123,8 +131,11 @@ def body_with_descent(task, clearance, names: list[str], guard: float) -> PathCo
     only until the descent starts (then the descent rows keep the crown on the head's axis and
     the gate judges the meshes), every other row throughout."""
     start = 1.0 - task.problem.goal.descent_time_fraction
-    head = head_bodies(task.body, task.place_on)
     proxies = {p.name: p for p in task.body_proxies.proxies}
+    # a hat capsule reaches at most its diameter below the hat's own mesh, whose lowest point at
+    # rest is the opening: Talos's camera (17 mm below it) is in reach, G1's torso (85 mm) is not
+    bulge = 2 * max((p.capsule.radius for p in proxies.values() if p.body.startswith("hat_")), default=0.0)
+    head = head_bodies(task.body, task.place_on, task.placement.opening_z_m - bulge)
     windows = []
     for name in names:
         parts = name.split("/")
@@ -135,4 +146,4 @@ def body_with_descent(task, clearance, names: list[str], guard: float) -> PathCo
     q = casadi.SX.sym("q", task.model.nq)
     both = casadi.Function("path", [q], [casadi.vertcat(clearance(q), descent(q))], ["q"], ["g"])
     return PathConstraint(both, names + descent_names, np.array([guard] * len(names) + descent_lower),
-                          tuple(windows) + descent_windows)
+                          tuple(windows) + descent_windows, lazy_windows=True)
