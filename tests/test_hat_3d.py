@@ -167,7 +167,8 @@ def test_the_hat_leaves_only_the_head_it_goes_over_during_the_descent(name, expe
     from hatopt.problem import load_problem
     from hatopt.task import resolve
 
-    task = resolve(load_problem(ROOT / "problems" / f"{name}.yaml"))
+    folder = ROOT / "problems" / ("experimental" if name == "g1_hat" else "")
+    task = resolve(load_problem(folder / f"{name}.yaml"))
     fixed = head_bodies(task.body, task.place_on)
     lowest = task.placement.opening_z_m - 2 * max(p.capsule.radius for p in task.body_proxies.proxies
                                                    if p.body.startswith("hat_"))

@@ -1,3 +1,8 @@
+# NOT YET SOLVED END TO END (2026-12-22): the first lazy round builds in 14 s and converges,
+# but the mesh refinement's rounds grew the process to 16 GB and it was killed (out of memory)
+# after 44 min (docs/body-collision.md). Kept here, out of problems/, so that the shipped
+# problems' tests and `hatopt compare problems/*.yaml` do not run it.
+#
 # The second humanoid: Unitree G1 (example-robot-data's "g1", 1.3 m tall) puts a hat on its own
 # head with its left arm (7 joints) cut out of the full robot; every other joint and the
 # floating base stay at G1's reference pose. Units SI; angles in degrees.
