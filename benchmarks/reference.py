@@ -255,9 +255,8 @@ def inputs_from_problem(problem, model=None, clearance_lower: float = 2e-3) -> d
     model = problem.build_model() if model is None else model
     task = resolve(problem, model)
     ik = precheck(task)
-    if not problem.robot.planar:
-        position, R = problem.goal.position_m, pin.rpy.rpyToMatrix(*np.radians(problem.goal.rpy_deg))
-        oriented = model.nv >= 6
+    if not problem.robot.planar:  # the pose as hatopt resolves it (a place_on goal has no rpy_deg in the file)
+        position, R, oriented = task.goal.position, task.goal.rotation, task.goal.oriented
     else:
         position, R, oriented = problem.goal.position_m, pin.utils.rotate("z", np.radians(problem.goal.orientation_deg)), model.nv >= 3
     free = problem.duration_s == "free"

@@ -126,3 +126,21 @@ def test_same_optimum_on_the_harder_hat_problem():
     # nodes; it integrates the effort exactly where the reference uses Simpson's rule)
     assert abs(hat_verdict.effort - ref_verdict.effort) <= 2e-3 * ref_verdict.effort
     assert hat_effort == pytest.approx(hat_verdict.effort, rel=1e-6)
+
+
+def test_the_reference_takes_a_3d_place_on_goal_as_the_pose_it_resolves_to():
+    """talos_hat's goal is `place_on: head_2_link` (no rpy_deg in the file): the reference's goal
+    is the resting pose, which the baseline's last configuration reaches (Pinocchio FK of the
+    cut-out arm, independent of the reference's own kinematics). The full `hatopt bench` crashed
+    here after 52 min (2026-12-22)."""
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "talos_hat.yaml")
+    inputs = reference.inputs_from_problem(problem.model_copy(update={"transcription": problem.transcription.model_copy(
+        update={"intervals": 4})}))
+    goal, model = inputs["goal"], inputs["model"]
+    assert goal["oriented"] and goal["position"].shape == (3,)
+    data = model.createData()
+    q_end = inputs["warm_start"].sample([inputs["duration"]])["q"][0]
+    pin.framesForwardKinematics(model, data, q_end)
+    M = data.oMf[model.getFrameId(goal["frame"])]
+    assert np.allclose(M.translation, goal["position"], atol=1e-6)
+    assert np.linalg.norm(pin.log3(goal["rotation"].T @ M.rotation)) < 1e-5
