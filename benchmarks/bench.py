@@ -313,7 +313,32 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
     if first is not None:
         case["first_run"] = {"build_time_s": first["build_time_s"], "solve_time_s": first["solve_time_s"],
                              "compiled_now": first["compiled_now"], "note": first["compile_note"]}
+    if _checkpoint is not None:
+        _checkpoint(case)
     return case, runs
+
+
+_checkpoint = None  # set by run(): writes every finished solve case to OUT's .partial.json
+
+
+def _partial_path(out: Path) -> Path:
+    return out.with_name(out.stem + ".partial.json")
+
+
+def _start_checkpoints(out: Path) -> list[dict]:
+    """Every solve case, as it finishes, goes to ``OUT.partial.json`` (atomically), so that a run that
+    fails or is stopped late keeps what it measured (the full run takes about an hour) and ``OUT``
+    itself (the last complete run) is not touched until the end."""
+    global _checkpoint
+    done: list[dict] = []
+
+    def checkpoint(case: dict) -> None:
+        done.append(case)
+        write_text(_partial_path(out), json.dumps(_jsonable({"schema": 2, "partial": True, "cases": done}), indent=2,
+                                                  allow_nan=False) + "\n")
+
+    _checkpoint = checkpoint
+    return done
 
 
 def _arm_2r_problem():
@@ -542,6 +567,8 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
         if not quiet:
             print(f"[bench {time.perf_counter() - started:6.1f} s] {message}", file=sys.stderr, flush=True)
 
+    global _checkpoint
+    _start_checkpoints(Path(out))
     hat_file = _find_hat_file()
     hat = load_problem(hat_file).model_copy(update={"name": "hat_3r"})  # the bench's name for the bare 3R arm
     intervals = SHORT_INTERVALS if short else FULL_INTERVALS
@@ -618,6 +645,8 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     }
     results["total_time_s"] = time.perf_counter() - started
     write_text(out, json.dumps(_jsonable(results), indent=2, allow_nan=False) + "\n")
+    _checkpoint = None
+    _partial_path(Path(out)).unlink(missing_ok=True)
     progress(f"wrote {out}")
     return results
 

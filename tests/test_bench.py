@@ -19,6 +19,7 @@ def short_run(tmp_path_factory):
     """One short benchmark run for the tests of this file: (what run returned, what it wrote)."""
     out = tmp_path_factory.mktemp("bench") / "bench.json"
     returned = bench.run(short=True, repeats=1, out=out, quiet=True)
+    assert not (out.parent / "bench.partial.json").exists()  # a complete run leaves only OUT
     return returned, json.loads(out.read_text())
 
 
@@ -101,3 +102,23 @@ def test_every_path_is_compared_with_the_reference_transcription(short_run):
         # both minimise the same effort; hatopt also bounds the limits between the nodes, so its
         # optimum is not lower, and at 50 intervals the two meshes' optima are within 2 %
         assert -1e-4 < row["optimum_rel_diff"] < 0.02, row
+
+
+def test_a_run_that_fails_late_keeps_its_finished_cases_and_the_last_complete_run(tmp_path, monkeypatch):
+    """The full benchmark takes about an hour: one that crashes (here: after the hat cases, in the
+    2R arm's) leaves every finished solve case in OUT's .partial.json and OUT itself as it was."""
+    out = tmp_path / "bench.json"
+    out.write_text('{"the": "last complete run"}\n')
+
+    def crash(*args, **kwargs):
+        raise RuntimeError("a case that fails")
+
+    monkeypatch.setattr(bench, "SHORT_INTERVALS", (25,))
+    monkeypatch.setattr(bench, "_arm_2r_case", crash)
+    monkeypatch.setattr(bench, "_checkpoint", None)  # restored after the test: the crashed run leaves its own
+    with pytest.raises(RuntimeError):
+        bench.run(short=True, repeats=1, out=out, quiet=True)
+    assert json.loads(out.read_text()) == {"the": "last complete run"}
+    partial = json.loads((tmp_path / "bench.partial.json").read_text())
+    assert partial["partial"] and [c["id"] for c in partial["cases"]] == [f"hat_3r/N=25/{p}" for p in bench.PATHS]
+    assert all(c["success"] and c["solve_time_s"]["median"] > 0 for c in partial["cases"])
