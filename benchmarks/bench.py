@@ -34,7 +34,9 @@ time-per-iteration ∝ N^p and solve time ∝ N^p (and of the build time and of 
 the split). The figures are compared with the project's speed targets (``TARGETS``) as
 ratios (≤ 1 meets it); nothing here asserts on a timing.
 
-Results are printed as tables and written atomically to ``results/bench.json``.
+Results are printed as tables and written atomically to ``results/bench.json``; each solve case
+also goes to ``results/bench.partial.json`` as it finishes (removed at the end), so a run that
+fails late keeps what it measured.
 ``hatopt bench [--short] [--repeats K] [--out PATH]``; exit code 0 when every timed run
 succeeded, 1 when a solve did not converge or a CLI run failed (the JSON and the tables say
 which), 2 for bad arguments.
