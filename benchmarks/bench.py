@@ -327,7 +327,7 @@ def _partial_path(out: Path) -> Path:
     return out.with_name(out.stem + ".partial.json")
 
 
-def _start_checkpoints(out: Path) -> list[dict]:
+def _start_checkpoints(out: Path) -> None:
     """Every solve case, as it finishes, goes to ``OUT.partial.json`` (atomically), so that a run that
     fails or is stopped late keeps what it measured (the full run takes about an hour) and ``OUT``
     itself (the last complete run) is not touched until the end."""
@@ -340,7 +340,6 @@ def _start_checkpoints(out: Path) -> list[dict]:
                                                   allow_nan=False) + "\n")
 
     _checkpoint = checkpoint
-    return done
 
 
 def _arm_2r_problem():

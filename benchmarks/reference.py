@@ -255,17 +255,15 @@ def inputs_from_problem(problem, model=None, clearance_lower: float = 2e-3) -> d
     model = problem.build_model() if model is None else model
     task = resolve(problem, model)
     ik = precheck(task)
-    if not problem.robot.planar:  # the pose as hatopt resolves it (a place_on goal has no rpy_deg in the file)
-        position, R, oriented = task.goal.position, task.goal.rotation, task.goal.oriented
-    else:
-        position, R, oriented = problem.goal.position_m, pin.utils.rotate("z", np.radians(problem.goal.orientation_deg)), model.nv >= 3
+    # the pose as hatopt resolves it: a place_on goal states no pose in the file (in 3-D, no rpy_deg)
+    position, R, oriented = task.goal.position, task.goal.rotation, task.goal.oriented
     free = problem.duration_s == "free"
     warm = plan_baseline(task, ik, shortest_quintic(problem, model, ik) if free else problem.duration_s)
     clearance = None
     if problem.scene is not None:
         clearance = (clearance_function(model, problem.scene, problem.hat)[0], clearance_lower)
     return {"model": model, "q0": problem.q_start, "intervals": problem.transcription.intervals,
-            "goal": {"frame": problem.goal.frame, "position": np.asarray(position, float), "rotation": R,
+            "goal": {"frame": task.goal.frame, "position": np.asarray(position, float), "rotation": R,
                      "oriented": oriented},
             "warm_start": warm.trajectory, "duration": None if free else float(problem.duration_s),
             "duration_bounds": problem.duration_bounds_s, "clearance": clearance}

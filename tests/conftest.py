@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import plan
@@ -21,7 +22,8 @@ from hatopt.task import resolve
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = sorted((ROOT / "problems").glob("*.yaml"))
-SPATIAL = {"talos_hat", "g1_hat"}  # humanoids' arms in 3-D with their bodies: minutes a solve (`pytest -m slow`)
+# humanoids' arms in 3-D with their bodies (example-robot-data arms): minutes a solve (`pytest -m slow`)
+SPATIAL = {p.stem for p in PROBLEMS if (yaml.safe_load(p.read_text()).get("robot") or {}).get("type") == "example-robot-data"}
 
 
 class Solved:
@@ -42,7 +44,7 @@ _cache: dict = {}
 # problems whose full solve takes a minute here and which several fast tests solve: the tests of
 # one run on one xdist worker (`--dist loadgroup` in pyproject's addopts), so `solved` solves it
 # once per run instead of once per worker that happens to get one of them
-SHARED_SOLVES = ("hat_3r", "hat_3r_head", "hat_3r_weak_shoulder", "talos_hat", "g1_hat")
+SHARED_SOLVES = ("hat_3r", "hat_3r_head", "hat_3r_weak_shoulder", "talos_hat")
 
 
 def shares_solve(item) -> str | None:

@@ -159,20 +159,18 @@ def test_resting_height_is_where_the_crown_first_touches_the_head_mesh(robot_nam
 
 @pytest.mark.parametrize("name, expected", [("talos_hat", {"head_2_link", "rgbd_link"}), ("g1_hat", {"head_link"})])
 def test_the_hat_leaves_only_the_head_it_goes_over_during_the_descent(name, expected):
-    """Talos's head camera is fixed to the head and reaches above the crown's opening; G1 has no
-    neck joint, so its torso and chest logo are fixed to the head too, but they stay below the
-    opening: the hat's rows against them stay on throughout the motion."""
+    """Talos's head camera is fixed to the head and reaches within the hat capsules' reach below
+    the crown's opening; G1 has no neck joint, so its torso and chest logo are fixed to the head
+    too, but they stay far below: the hat's rows against them stay on throughout the motion."""
     from conftest import ROOT
-    from hatopt.planners.descent import head_bodies
+    from hatopt.planners.descent import descent_heads, head_bodies
     from hatopt.problem import load_problem
     from hatopt.task import resolve
 
     folder = ROOT / "problems" / ("experimental" if name == "g1_hat" else "")
     task = resolve(load_problem(folder / f"{name}.yaml"))
     fixed = head_bodies(task.body, task.place_on)
-    lowest = task.placement.opening_z_m - 2 * max(p.capsule.radius for p in task.body_proxies.proxies
-                                                   if p.body.startswith("hat_"))
-    assert head_bodies(task.body, task.place_on, lowest) == expected
+    assert descent_heads(task) == expected
     assert (fixed - expected) == ({"torso_link", "logo_link"} if name == "g1_hat" else set())
 
 

@@ -125,6 +125,15 @@ def head_bodies(body, target: str, above_z: float | None = None) -> set[str]:
     return {link for link in fixed if link == target or head_top(head_pieces(body.robot, link))[2] > above_z}
 
 
+def descent_heads(task) -> set[str]:
+    """The bodies whose rows against the hat's capsules end when the descent starts: the links fixed
+    to the head (:func:`head_bodies`) whose mesh reaches above the crown's opening at rest less
+    the hat capsules' largest diameter, taken as how far they bulge below the hat's own mesh:
+    Talos's camera (17 mm below the opening) is in reach, G1's torso (85 mm) is not."""
+    bulge = 2 * max((p.capsule.radius for p in task.body_proxies.proxies if p.body.startswith("hat_")), default=0.0)
+    return head_bodies(task.body, task.place_on, task.placement.opening_z_m - bulge)
+
+
 def body_with_descent(task, clearance, names: list[str], guard: float) -> PathConstraint:
     """The body's capsule rows (``clearance``, ``names`` as ``body.proxies``) and the descent rows:
     the hat's capsules against the head it goes on (and what is fixed to it, :func:`head_bodies`)
@@ -132,10 +141,7 @@ def body_with_descent(task, clearance, names: list[str], guard: float) -> PathCo
     the gate judges the meshes), every other row throughout."""
     start = 1.0 - task.problem.goal.descent_time_fraction
     proxies = {p.name: p for p in task.body_proxies.proxies}
-    # a hat capsule reaches at most its diameter below the hat's own mesh, whose lowest point at
-    # rest is the opening: Talos's camera (17 mm below it) is in reach, G1's torso (85 mm) is not
-    bulge = 2 * max((p.capsule.radius for p in proxies.values() if p.body.startswith("hat_")), default=0.0)
-    head = head_bodies(task.body, task.place_on, task.placement.opening_z_m - bulge)
+    head = descent_heads(task)
     windows = []
     for name in names:
         parts = name.split("/")
