@@ -186,7 +186,13 @@ def test_spatial_descent_rows_match_the_kinematics():
 
     task = resolve(load_problem(ROOT / "problems" / "talos_hat.yaml"))
     function, names, lower, windows = descent_rows(task, SymbolicModel(task.model))
-    assert len(names) == len(lower) == len(windows) == 9
+    assert len(names) == len(lower) == len(windows) == 10
+    # the crown never below its resting height during the descent, up to the node before the goal
+    assert names[9] == "descent/not below rest" and windows[9] == (windows[0][0], pytest.approx(1.0, abs=1e-5))
+    times = np.linspace(0.0, 1.0, 121)
+    from hatopt.planners.collocation import PathConstraint
+    allowed = PathConstraint(function, names, np.array(lower), windows).allowed(times)[9]
+    assert not allowed[-1] and allowed[-2] and allowed[times >= windows[0][0]][:-1].all()
     goal, rest, section = task.problem.goal, task.placement, task.problem.hat_section()
     data, fid = task.model.createData(), task.model.getFrameId("gripper")
     rng = np.random.default_rng(0)
@@ -201,6 +207,7 @@ def test_spatial_descent_rows_match_the_kinematics():
         assert rows[3] == pytest.approx(tol + (point[1] - rest.axis_xy_m[1]))
         assert rows[5] == pytest.approx(math.sin(math.radians(1)) / math.sqrt(2) + M.rotation[0, 1])
         assert rows[8] == pytest.approx(point[2] - rest.opening_z_m - goal.descent_m - 1e-3)
+        assert rows[9] == pytest.approx(point[2] - rest.opening_z_m)
 
 
 def test_the_baseline_comes_in_sideways_and_presses_the_crown_into_the_head():

@@ -89,7 +89,8 @@ def _spatial_descent_rows(task, sym):
     """The descent in 3-D: the axis point's horizontal offset from the resting axis within a
     square inscribed in the ``lateral_tol_m`` circle, the crown's axis (gripper -y) within
     :data:`LEVEL_TOL_DEG` of vertical (its horizontal components within a square inscribed in
-    that cone), the stretch starting ``descent_m`` above the resting height."""
+    that cone), the stretch starting ``descent_m`` above the resting height and never going below
+    it before the end."""
     goal, rest = task.problem.goal, task.placement
     section = task.problem.hat_section()
     q = casadi.SX.sym("q", task.model.nq)
@@ -100,13 +101,18 @@ def _spatial_descent_rows(task, sym):
     level = math.sin(math.radians(LEVEL_TOL_DEG)) / math.sqrt(2)
     dx, dy = point[0] - rest.axis_xy_m[0], point[1] - rest.axis_xy_m[1]
     tx, ty = R[0, 1], R[1, 1]  # the gripper's y axis, horizontal part (0 when the crown is upright)
+    height = point[2] - rest.opening_z_m
     rows = casadi.vertcat(tol - dx, tol + dx, tol - dy, tol + dy, level - tx, level + tx, level - ty, level + ty,
-                          point[2] - rest.opening_z_m - goal.descent_m - HEIGHT_GUARD_M)
+                          height - goal.descent_m - HEIGHT_GUARD_M, height)
     names = ["descent/x+", "descent/x-", "descent/y+", "descent/y-", "descent/level x+", "descent/level x-",
-             "descent/level y+", "descent/level y-", "descent/start height"]
+             "descent/level y+", "descent/level y-", "descent/start height", "descent/not below rest"]
     start = 1.0 - goal.descent_time_fraction
-    windows = ((start, 1.0),) * 8 + ((start, start),)
-    return casadi.Function("descent", [q], [rows], ["q"], ["c"]), names, [0.0] * 9, windows
+    # not below rest: the hat's rows against the head are off during the descent (above), so without
+    # it the crown could pass down through the head and come back up to the goal (G1's round-one
+    # optimum did, 12 cm into its torso, 2026-12-22); up to the last node but one (the last is the
+    # goal, an equality: the same row there would be degenerate)
+    windows = ((start, 1.0),) * 8 + ((start, start), (start, 1.0 - WINDOW_GAP))
+    return casadi.Function("descent", [q], [rows], ["q"], ["c"]), names, [0.0] * 10, windows
 
 
 def head_bodies(body, target: str, above_z: float | None = None) -> set[str]:
