@@ -18,8 +18,9 @@ Limits only at the nodes: q and v as variable bounds, |tau| <= effortLimit as co
 Effort is Simpson's rule, h/6 (f_k + 4 f_m + f_k+1) with f = Σ τ². The goal-pose residual is
 the position error and, when the orientation is imposed, the vee of the skew part of
 R_goal^T R (3-D) or its z component, the sine of the angle error (planar, 2-D positions).
-Obstacles: clearance rows g(q) >= lower at every node, where g is the caller's CasADi
-function (the benchmark passes ``hatopt.geometry.clearance_function``: the same physics).
+Obstacles: clearance rows g(q) >= lower at every node (or at the nodes a row's time window
+allows), where g is the caller's CasADi function (the benchmark passes hatopt's clearance
+function, and for a hat put on the head hatopt's rows with their windows: the same physics).
 Ipopt with its defaults except tol = 1e-8, print_level = 0 and sb = yes (no banner).
 The dynamics (RNEA) and kinematics are written here from the model's joint placements,
 axes and inertias, and tested against pin.rnea and pin.framesForwardKinematics.
@@ -152,7 +153,8 @@ def solve_reference(model, q0, goal: dict, intervals: int, warm_start, duration:
     """Solve the problem. goal: {frame, position (2 or 3), rotation (3x3), oriented}; duration
     fixed, or None for a free one within duration_bounds; weights: {effort, time}, by default
     effort only (fixed T) or time only (free T); warm_start: anything with .duration and
-    .sample(times) -> {q, v, a} (hatopt's baseline); clearance: (CasADi g(q), lower) or None.
+    .sample(times) -> {q, v, a} (hatopt's baseline); clearance: (CasADi g(q), lower) or None, or
+    (g, lower per row, allowed) with allowed (rows x nodes, bool) the rows imposed at each node.
     The objective is divided by objective_scale, by default its value at the warm start (a
     constant, so the optimum is the same; on the Talos arm, unscaled, Ipopt takes 862
     iterations instead of 71)."""
@@ -184,10 +186,12 @@ def solve_reference(model, q0, goal: dict, intervals: int, warm_start, duration:
     for j in range(nodes):
         rows(tau[j], -tau_max, tau_max)
     rows(pose_residual(model, goal["frame"], q[:, -1], goal["position"], goal["rotation"], goal["oriented"]), 0, 0)
-    if clearance is not None:
-        function, lower = clearance
+    if clearance is not None:  # (g, lower) or (g, lower per row, allowed: rows x nodes, which rows at which node)
+        function, lower, allowed = (*clearance, None)[:3]
+        lower = np.broadcast_to(np.asarray(lower, float), (function.size1_out(0),))
         for j in range(nodes):
-            rows(function(q[:, j]), lower, np.inf)
+            at = slice(None) if allowed is None else np.flatnonzero(allowed[:, j])
+            rows(function(q[:, j])[at], lower[at], np.inf)
 
     v_max = np.asarray(model.velocityLimit, float)
     lbx = np.tile(np.concatenate([model.lowerPositionLimit, -v_max, np.full(n, -np.inf)])[:, None], nodes)
@@ -260,7 +264,16 @@ def inputs_from_problem(problem, model=None, clearance_lower: float = 2e-3) -> d
     free = problem.duration_s == "free"
     warm = plan_baseline(task, ik, shortest_quintic(problem, model, ik) if free else problem.duration_s)
     clearance = None
-    if problem.scene is not None:
+    if problem.scene is not None and task.place_on is not None:
+        # the hat put on the head: hatopt's rows (the hat against the head until the descent, then
+        # each part's own contact bound, the descent along the crown's axis) at every node their
+        # window allows, none lazily; the guard is hatopt's
+        from hatopt.pipeline import path_constraint
+
+        rows = path_constraint(task)
+        nodes = np.linspace(0.0, 1.0, 2 * problem.transcription.intervals + 1)
+        clearance = (rows.function, rows.lower_per_row, rows.allowed(nodes))
+    elif problem.scene is not None:
         clearance = (clearance_function(model, problem.scene, problem.hat)[0], clearance_lower)
     return {"model": model, "q0": problem.q_start, "intervals": problem.transcription.intervals,
             "goal": {"frame": task.goal.frame, "position": np.asarray(position, float), "rotation": R,

@@ -144,3 +144,45 @@ def test_the_reference_takes_a_3d_place_on_goal_as_the_pose_it_resolves_to():
     M = data.oMf[model.getFrameId(goal["frame"])]
     assert np.allclose(M.translation, goal["position"], atol=1e-6)
     assert np.linalg.norm(pin.log3(goal["rotation"].T @ M.rotation)) < 1e-5
+
+
+def test_the_reference_puts_the_hat_on_the_head_as_hatopt_does():
+    """hat_3r_head's goal is `place_on: head`: the hat ends resting on the head, its crown's inside
+    touching it. With the scene's clearance rows at every node and the full guard (as the bench
+    did before 2026-12-22) the resting pose itself violates them, and the reference reported
+    Infeasible_Problem_Detected on hat_3r_head and hat_3r_min_time. Now the reference takes
+    hatopt's rows with their time windows: at the baseline's last configuration (the resting pose,
+    from hatopt's IK) every row it imposes holds, and the hat's hull rows against the head end
+    before the descent."""
+    problem = load_problem(ROOT / "problems" / "hat_3r_head.yaml")
+    inputs = reference.inputs_from_problem(problem)
+    function, lower, allowed = inputs["clearance"]
+    nodes = 2 * problem.transcription.intervals + 1
+    assert allowed.shape == (function.size1_out(0), nodes)
+    q_end = inputs["warm_start"].sample([inputs["duration"]])["q"][0]
+    values = np.asarray(function(q_end)).ravel()
+    at_end = allowed[:, -1]
+    assert np.all(values[at_end] >= lower[at_end] - 1e-9)
+    # the old rows: the scene's clearance with the 2 mm guard everywhere fails there
+    from hatopt.checks.geometry import clearance_function
+    scene_rows = np.asarray(clearance_function(inputs["model"], problem.scene, problem.hat)[0](q_end)).ravel()
+    assert scene_rows.min() < 2e-3
+    # rows switched on and off at the descent: some rows are imposed only before it, some only during it
+    before, during = allowed[:, 0], allowed[:, -2]
+    assert (before & ~during).any() and (during & ~before).any()
+
+
+@pytest.mark.slow
+def test_same_minimum_time_with_the_hat_put_on_the_head():
+    """hat_3r_min_time (the hat put on the head, duration free) at 40 intervals, one solve each, no
+    refinement: hatopt's T* is the reference's or above it (its feasible set is the smaller: limits
+    bounded between the nodes too), by less than 0.5 % (measured: 1.12147 vs 1.11836 s, +0.28 %;
+    at the file's 150 intervals `hatopt bench` has both at 1.1181 s)."""
+    problem = load_problem(ROOT / "problems" / "hat_3r_min_time.yaml")
+    problem = problem.model_copy(update={"refine": None, "multistart": None,
+                                         "transcription": problem.transcription.model_copy(update={"intervals": 40})})
+    ref = reference.solve_reference(**reference.inputs_from_problem(problem), weights={"time": 1.0})
+    task = resolve(problem)
+    result = plan(task, precheck(task), judge_baseline=False).result
+    assert ref.success and result.success
+    assert ref.duration * (1 - 1e-6) <= result.duration_s <= ref.duration * 1.005
