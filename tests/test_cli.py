@@ -158,3 +158,17 @@ def test_profile_prints_where_the_solve_time_went(tmp_path):
     # Ipopt evaluates the exact Hessian once per iteration: the split comes from this very solve
     assert split["calls"]["nlp_hess_l"] == report["iterations"]
     assert 0 < split["function_eval_s"] < split["t_wall_total"]
+
+
+def test_the_command_line_and_a_solve_without_plots_do_not_load_matplotlib():
+    """matplotlib costs ~0.5 s of a cold `hatopt` (the pareto module's plot at import time; the
+    figure names a `--no-plots` solve needs to keep earlier figures): it is loaded only to draw."""
+    import subprocess
+    import sys
+
+    code = ("import sys, hatopt.cli, hatopt.api\n"
+            "owned = hatopt.api._owned_files(keep_figures=True)\n"
+            "assert owned('report.md') and not owned('joints.png')\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

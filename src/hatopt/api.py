@@ -143,7 +143,7 @@ class Result:
         they are written into a sibling folder and swapped in with one rename, so a failure or
         an interruption at any moment leaves either the previous set or the new one, never a
         mix. Files of the folder that this does not write (pareto's, exports) are kept."""
-        from hatopt.outputs.plots import plot_solution, solution_figures
+        from hatopt.outputs.figure_names import solution_figures
         from hatopt.outputs.publish import staged
         from hatopt.outputs.report import check_destination, write_results, write_timings
 
@@ -162,6 +162,8 @@ class Result:
             figures = planned if plots else [name for name in planned if (folder / name).exists()]
             files = write_results(staging, self.report, trajectories, self.problem, figures)
             if plots:
+                from hatopt.outputs.plots import plot_solution  # matplotlib: imported only to draw
+
                 drawn: dict[str, float] = {}
                 files += plot_solution(self.task, staging, trajectories, self.plans.baseline.ik_solutions,
                                        notes=self._notes(), on_figure=lambda name: tell(f"drawing {name}"),
@@ -270,7 +272,7 @@ def _owned_files(keep_figures: bool):
     the reports, plans, CSVs and timings, and the figures unless ``keep_figures`` (--no-plots
     keeps the figures drawn before, as report.md embeds them)."""
     from hatopt.outputs.export import PLANS_FILE, PROBLEM_FILE
-    from hatopt.outputs.plots import solution_figures
+    from hatopt.outputs.figure_names import solution_figures
     from hatopt.outputs.report import TIMINGS_FILE
 
     names = {"report.json", "report.md", PROBLEM_FILE, PLANS_FILE, TIMINGS_FILE}

@@ -16,7 +16,6 @@ import numpy as np
 
 from hatopt.checks.diagnose import precheck
 from hatopt.outputs.files import write_text
-from hatopt.outputs.plots.pareto import plot_pareto
 from hatopt.pipeline import plan
 from hatopt.problem import Problem
 from hatopt.task import resolve
@@ -111,5 +110,7 @@ def write_sweep(folder: Path, data: dict) -> list[Path]:
     with staged(folder, owned=lambda name: name in PARETO_FILES) as staging:
         write_text(staging / "pareto.json", json.dumps(data, indent=2) + "\n")
         write_text(staging / "pareto.csv", "\n".join(lines) + "\n")
+        from hatopt.outputs.plots.pareto import plot_pareto  # matplotlib: only when drawing (the CLI imports this module)
+
         plot_pareto(staging / "pareto.png", data)
     return [folder / name for name in PARETO_FILES]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from hatopt.outputs.figure_names import solution_figures  # noqa: F401 (re-exported)
 from hatopt.outputs.files import atomic_path
 from hatopt.outputs.plots.pareto import plot_pareto
 from hatopt.outputs.plots.planar import animate, plot_snapshots
@@ -25,15 +26,6 @@ __all__ = ["animate", "plot_joints", "plot_pareto", "plot_path_3d", "plot_snapsh
 
 GIF_FRAMES_3D = 20  # render_gif of a 3-D arm: ~0.6 s a frame for Talos on this machine
 HTML_TRIANGLES_3D = 40_000  # Talos's page: 2.4 MB instead of 5.4 MB at full resolution (docs/rendering.md)
-
-
-def solution_figures(planar: bool, gif: bool = True) -> list[str]:
-    """The files :func:`plot_solution` writes, in its order."""
-    if planar:
-        names = ["workspace.png", "joints.png", "torques.png", "snapshots.png"]
-    else:
-        names = ["joints.png", "torques.png", "path3d.png", "snapshots.png"]
-    return names + (["animation.gif"] if gif else []) + ["animation.html"]
 
 
 def plot_solution(task, folder: Path, trajectories: dict, ik_solutions, gif: bool = True, notes=None,
