@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from hatopt.outputs.figure_names import solution_figures  # noqa: F401 (re-exported)
+from hatopt.outputs.figure_names import solution_figures
 from hatopt.outputs.files import atomic_path
 from hatopt.outputs.plots.pareto import plot_pareto
 from hatopt.outputs.plots.planar import animate, plot_snapshots
