@@ -116,7 +116,8 @@ def test_compiled_code_is_cached_and_gives_the_same_optimum(tmp_path, monkeypatc
     first = solve_nlp(nlp, backend, 200, {}, compile=True)
     assert first.compiled["compiled_now"] and "note" not in first.compiled
     library = tmp_path / first.compiled["library"].split("/")[-1]
-    assert library.exists() and list(tmp_path.iterdir()) == [library]  # nothing half-written left behind
+    assert library.exists()  # and nothing half-written left behind (the plain path's node library aside)
+    assert [p for p in tmp_path.iterdir() if not p.name.startswith("node_")] == [library]
     solvers.forget_solvers()  # as a new process: only the disk cache is left
     second = solve_nlp(nlp, backend, 200, {}, compile=True)
     assert not second.compiled["compiled_now"] and second.compiled["library"] == first.compiled["library"]

@@ -312,6 +312,8 @@ def _ctrl_c_stops_the_solver(counter: _IterationCounter):
 
 # path rows (clearance) differentiated apart from the rest of the NLP (see _derivatives)
 STRUCTURED = True
+# the inverse-dynamics rows differentiated node by node, compiled once per model (see node_derivatives)
+NODE_DERIVATIVES = True
 
 # solvers built in this process, by the key of their NLP and options (see solve_nlp)
 _SOLVERS: OrderedDict = OrderedDict()
@@ -330,17 +332,22 @@ _BASE_DERIVATIVES: OrderedDict = OrderedDict()
 MAX_CACHED_BASES = 2
 
 
-def _derivatives(x, p, f, g, first_path_row: int) -> dict:
+def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None) -> dict:
     """Ipopt's ``jac_g`` and ``hess_lag`` for an NLP whose constraints from ``first_path_row`` on
-    are path rows, each a function of one node's q only (clearance; ``Transcription``).
+    are path rows, each a function of one node's q only (clearance; ``Transcription``), and whose
+    ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node.
 
     CasADi would differentiate the whole NLP at once: the Hessian of the Lagrangian by colouring
     its ~60-wide bands, which the path rows then widen too (on talos_hat, 13 ms of build per
-    clearance row, 22 s for 1174 rows, on top of 8 s for the rest). Here the rest of the NLP (the
-    dynamics, limits, pose, objective: the same in every lazy round on one mesh) is
-    differentiated once and kept, and the path rows apart, where each row's derivatives involve
-    only its node's q. The sum is the same exact Hessian; only the build is cheaper."""
-    g_base, g_path = g[:first_path_row], g[first_path_row:]
+    clearance row, 22 s for 1174 rows, on top of 8 s for the rest). Here the node rows come from
+    one compiled function of one node, mapped; the rest of the NLP (the limits, pose, objective:
+    the same in every lazy round on one mesh) is differentiated once and kept, and the path rows
+    apart, where each row's derivatives involve only its node's q. The sum is the same exact
+    Hessian; only the build and the evaluations are cheaper."""
+    end = g.shape[0] if first_path_row is None else first_path_row
+    node_span = (0, 0) if node_rows is None else (node_rows.first_row, node_rows.first_row + node_rows.rows)
+    g_base = ca.vertcat(g[: node_span[0]], g[node_span[1] : end])
+    g_path = g[end:]
     base = ca.Function("base", [x, p], [f, g_base])
     key = hashlib.sha256(base.serialize().encode()).hexdigest()
     if key in _BASE_DERIVATIVES:
@@ -354,21 +361,28 @@ def _derivatives(x, p, f, g, first_path_row: int) -> dict:
         _BASE_DERIVATIVES[key] = (jac_base, hess_base)
         if len(_BASE_DERIVATIVES) > MAX_CACHED_BASES:
             _BASE_DERIVATIVES.popitem(last=False)
-    lam_path = ca.SX.sym("lam_path", g_path.shape[0])
-    jac_path = ca.Function("jac_path", [x, p], [ca.jacobian(g_path, x)])
-    hess_path = ca.Function("hess_path", [x, p, lam_path], [ca.triu(ca.hessian(ca.dot(lam_path, g_path), x)[0])])
     constraints = ca.Function("g", [x, p], [g])
     X, P = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
-    jac_g = ca.Function("nlp_jac_g", [X, P], [constraints(X, P), ca.vertcat(jac_base(X, P), jac_path(X, P))],
-                        ["x", "p"], ["g", "jac_g_x"])
-    hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG],
-                           [hess_base(X, P, LF, LG[:first_path_row]) + hess_path(X, P, LG[first_path_row:])],
-                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    jac_rows = jac_base(X, P)
+    hessian = hess_base(X, P, LF, ca.vertcat(LG[: node_span[0]], LG[node_span[1] : end]))
+    if node_rows is not None:
+        _, jac_nodes = node_rows.values_and_jacobian(X)
+        jac_rows = ca.vertcat(jac_rows[: node_span[0], :], jac_nodes, jac_rows[node_span[0] :, :])
+        hessian = hessian + node_rows.hessian_of(X, LG[node_span[0] : node_span[1]])
+    if g_path.shape[0]:
+        lam_path = ca.SX.sym("lam_path", g_path.shape[0])
+        jac_path = ca.Function("jac_path", [x, p], [ca.jacobian(g_path, x)])
+        hess_path = ca.Function("hess_path", [x, p, lam_path], [ca.triu(ca.hessian(ca.dot(lam_path, g_path), x)[0])])
+        jac_rows = ca.vertcat(jac_rows, jac_path(X, P))
+        hessian = hessian + hess_path(X, P, LG[end:])
+    jac_g = ca.Function("nlp_jac_g", [X, P], [constraints(X, P), jac_rows], ["x", "p"], ["g", "jac_g_x"])
+    hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG], [hessian], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     return {"jac_g": jac_g, "hess_lag": hess_lag}
 
 
-def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool, first_path_row: int | None = None):
+def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool, first_path_row: int | None = None,
+                   node_rows=None):
     """The solver of this NLP structure and these options, built once per process.
 
     The NLP's problem data are parameters (see ``Transcription``), so variants of a problem
@@ -380,7 +394,11 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     iteration counter, compiled record).
     """
     nlp_key = library_key(backend, problem, nlp_options)
-    key = nlp_key + json.dumps({"options": nlp_options, "compile": compile}, sort_keys=True)
+    split = not compile and backend == "ipopt" \
+        and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact" \
+        and (first_path_row is not None or node_rows is not None)
+    key = nlp_key + json.dumps({"options": nlp_options, "compile": compile, "split": split,
+                                "nodes": None if node_rows is None else node_rows.first_row}, sort_keys=True)
     if key in _SOLVERS:
         _SOLVERS.move_to_end(key)
         solver, counter, compiled = _SOLVERS[key]
@@ -388,10 +406,11 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     counter = _IterationCounter(problem["x"].numel(), problem["g"].shape[0], problem["p"].numel())
     options = {**nlp_options, "iteration_callback": counter}
     compiled = None
-    if first_path_row is not None and not compile and backend == "ipopt" \
-            and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact":
-        options.update(_derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row))
+    if split:
+        options.update(_derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows))
         solver = ca.nlpsol("hat_placement", backend, problem, options)
+        if node_rows is not None:
+            compiled = {**node_rows.compiled, "scope": "inverse dynamics per node"}
     elif compile:
         solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=nlp_key)
     else:
@@ -440,8 +459,11 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     nlp_options = {"print_time": False, "record_time": True, **structure, **backend.nlp_options(max_iter, options)}
     problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
     with _option_errors(backend.name):
+        node_rows = nlp.inverse_dynamics_rows() if NODE_DERIVATIVES and backend.name == "ipopt" and not compile \
+            and hasattr(nlp, "inverse_dynamics_rows") else None
         solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile,
-                                                   getattr(nlp, "first_path_row", None) if STRUCTURED else None)
+                                                   getattr(nlp, "first_path_row", None) if STRUCTURED else None,
+                                                   node_rows)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()

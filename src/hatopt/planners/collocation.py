@@ -44,6 +44,7 @@ import numpy as np
 from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
+from hatopt.planners.node_derivatives import NodeRows, inverse_dynamics_functions
 from hatopt.planners.schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
 from hatopt.task import Task
 from hatopt.trajectory import PolynomialTrajectory, Trajectory
@@ -330,6 +331,20 @@ class Transcription:
             name = "descent" if names[row].startswith("descent/") else "clearance"
             self.blocks.append(_Block(name, expr, lower[[row]], np.array([np.inf]), "m", "node", nodes,
                                       row_names=[names[row]]))
+
+    def inverse_dynamics_rows(self, compile: bool = True):
+        """The inverse-dynamics rows as :class:`~hatopt.planners.node_derivatives.NodeRows` (their
+        derivatives node by node), or None when they cannot be: torques as expressions (no such
+        rows), or a layout whose solver reorders the rows (the stagewise one)."""
+        if not self.torque_variables or not isinstance(self.layout, Plain):
+            return None
+        first = 0
+        for block in self.blocks:
+            if block.name == "inverse dynamics":
+                break
+            first += block.size
+        jacobian, hessian, record = inverse_dynamics_functions(self.sym.rnea(), self.per_node, compile)
+        return NodeRows(jacobian, hessian, np.arange(self.nodes) * self.per_node, first, record)
 
     def dynamic_nodes(self) -> list[int]:
         """Global node indices that carry an acceleration and a torque."""

@@ -102,10 +102,11 @@ def _unusable_cache(folder: Path) -> str | None:
     return None
 
 
-def _load_error(library: Path) -> str | None:
-    """Why ``library`` is not a loadable NLP library (one line), or None when it loads."""
+def _load_error(library: Path, name: str = "nlp") -> str | None:
+    """Why ``library`` is not a loadable library with the function ``name`` (one line), or None
+    when it loads."""
     try:
-        ca.external("nlp", str(library))
+        ca.external(name, str(library))
     except RuntimeError as exc:
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         reason = next((line for line in lines if "Cannot load" in line or "not found" in line), lines[0] if lines
@@ -121,15 +122,20 @@ def _nlp_function(nlp: dict) -> ca.Function:
 
 
 def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
-    """Generate and compile the solver's functions into ``library`` (loaded once before it is
-    renamed into place); an error message or None."""
+    """Generate and compile the solver's functions into ``library``; an error message or None."""
+    functions = [_nlp_function(nlp)] + [solver.get_function(name) for name in SOLVER_FUNCTIONS
+                                        if solver.has_function(name)]
+    return compile_functions(functions, compiler, library)
+
+
+def compile_functions(functions: list, compiler: str, library: Path) -> str | None:
+    """Generate C for ``functions`` and compile it into ``library``, loaded once (by the first
+    function's name) before it is renamed into place; an error message, or None when it worked."""
     with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-        source = "nlp_functions.c"
+        source = "functions.c"
         generator = ca.CodeGenerator(source, {"with_header": False})
-        generator.add(_nlp_function(nlp))
-        for function in SOLVER_FUNCTIONS:
-            if solver.has_function(function):
-                generator.add(solver.get_function(function))
+        for function in functions:
+            generator.add(function)
         generator.generate(tmp + os.sep)
         partial = Path(tmp) / library.name
         run = subprocess.run([compiler, *COMPILER_FLAGS, str(Path(tmp) / source), "-o", str(partial)],
@@ -138,8 +144,37 @@ def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
             return (run.stderr.strip().splitlines() or ["exit code " + str(run.returncode)])[-1]
         if not partial.is_file() or partial.stat().st_size == 0:
             return f"{compiler} exited 0 but wrote no library"
-        broken = _load_error(partial)
+        broken = _load_error(partial, functions[0].name())
         if broken is not None:
             return f"{compiler} wrote a file that does not load as a library ({broken})"
         os.replace(partial, library)
     return None
+
+
+def cached_library(functions: list, prefix: str, folder: Path | None = None) -> tuple[Path | None, dict]:
+    """The library of ``functions`` compiled into the cache (its name a hash of their serialised
+    form, CasADi's version and the flags), compiled now unless it is there already.
+
+    Returns (library or None, info): info as for :func:`compiled_nlpsol` (``compiled_now``, and a
+    ``note`` when there is no library: no compiler, an unusable cache, a failed compile)."""
+    folder = cache_dir() if folder is None else Path(folder)
+    digest = hashlib.sha256()
+    for part in (ca.__version__, " ".join(COMPILER_FLAGS), *(f.serialize() for f in functions)):
+        digest.update(part.encode())
+    library = folder / f"{prefix}_{digest.hexdigest()[:24]}.so"
+    info = {"library": str(library), "compiled_now": False}
+    if library.exists() and _load_error(library, functions[0].name()) is not None:
+        with contextlib.suppress(OSError):
+            library.unlink()
+    if library.exists():
+        return library, info
+    unusable = _unusable_cache(folder)
+    if unusable:
+        return None, {**info, "library": None, "note": f"the compile cache {unusable}: uncompiled"}
+    compiler = find_compiler()
+    if compiler is None:
+        return None, {**info, "library": None, "note": "no C compiler found ($CC or gcc): uncompiled, slower"}
+    error = compile_functions(functions, compiler, library)
+    if error:
+        return None, {**info, "library": None, "note": f"compilation failed, uncompiled: {error}"}
+    return library, {**info, "compiled_now": True}
