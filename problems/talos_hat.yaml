@@ -48,8 +48,8 @@ duration_s: 3.0
 
 transcription:
   intervals: 60
-  torques: expressions                   # with torques as variables Ipopt hit max_iter on this problem's
-                                         #   predecessor; substituted it converges
+  torques: variables                     # the default; substituted (expressions) reaches the same optimum
+                                         #   in 356 s instead of 282 s (docs/measurements.md)
 
 solver:
   max_iter: 500

@@ -72,6 +72,7 @@ def split_timings(solver: dict) -> tuple[dict, dict]:
     compiled = solver.get("compiled_code")
     if compiled is not None:  # the library's path is the machine's; whether it was compiled now, the run's
         kept["compiled_code"] = {"used": compiled.get("library") is not None,
+                                 **({"scope": compiled["scope"]} if compiled.get("scope") else {}),
                                  **({"note": compiled["note"]} if compiled.get("note") else {})}
         timings["compiled_code"] = compiled
     return kept, timings
