@@ -98,15 +98,16 @@ def path_constraint(task: Task) -> PathConstraint | None:
             return with_descent(task, function, names, CLEARANCE_GUARD_M)
         return PathConstraint(function, names, CLEARANCE_GUARD_M)
     if task.body_proxies is not None and task.body_proxies.pairs:
-        from hatopt.body.proxies import clearance_function as body_clearance_function
+        from hatopt.body.proxies import clearance_function as body_clearance_function, clearance_kernels
 
         stage("fitting capsules to the robot's collision meshes")
         function, names = body_clearance_function(task.body_proxies)
+        kernels = clearance_kernels(task.body_proxies)  # the same capsule rows, for their derivatives
         if task.place_on is not None:
             from hatopt.planners.descent import body_with_descent
 
-            return body_with_descent(task, function, names, CLEARANCE_GUARD_M)
-        return PathConstraint(function, names, CLEARANCE_GUARD_M)
+            return body_with_descent(task, function, names, CLEARANCE_GUARD_M, kernels)
+        return PathConstraint(function, names, CLEARANCE_GUARD_M, kernels=kernels)
     return None
 
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi
 import numpy as np
@@ -265,40 +266,70 @@ def _covered(collision: BodyCollision, index: int, capsules: list[Capsule], edge
 COARSE = 8  # the joint-range grid is first computed at every 8th point (see _joint_ranges)
 
 
-def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, anchors=()
-                         ) -> tuple[list[JointRange], list[str]]:
-    """:func:`_joint_ranges`, kept in the compile cache's folder by a hash of what it depends on
-    (the robot, the arm, the pairs, the limits, the reference pose and the step): the grid costs
-    ~15 s on Talos. A cache that cannot be read or written is only not used."""
+def _cached(name: str, key_parts: list, compute, to_json, from_json):
+    """``compute()``, kept as JSON in the compile cache's folder under ``name`` and a hash of
+    ``key_parts`` (JSON-able; bytes hashed as they are): read back through ``from_json`` when
+    there, written through ``to_json`` (atomically) when not. A cache that cannot be read or
+    written is only not used."""
     import hashlib
     import json
     import os
 
     from hatopt.planners.compiled import cache_dir
 
-    model = collision.model
-    key = hashlib.sha256(json.dumps([collision.robot, list(collision.joints), [p.names for p in pairs], step_rad,
-                                     np.round(collision.q_ref, 12).tolist(),
-                                     np.round(model.lowerPositionLimit, 12).tolist(),
-                                     np.round(model.upperPositionLimit, 12).tolist(), 1,
-                                     [np.round(a, 9).tolist() for a in anchors]]).encode()).hexdigest()[:24]
-    path = cache_dir() / f"joint_ranges_{key}.json"
+    digest = hashlib.sha256()
+    for part in key_parts:
+        digest.update(part if isinstance(part, bytes) else json.dumps(part).encode())
+    path = cache_dir() / f"{name}_{digest.hexdigest()[:24]}.json"
     try:
-        stored = json.loads(path.read_text())
-        return [JointRange(r["joint"], r["name"], r["lower"], r["upper"], tuple(r["pairs"]), r["margin_m"])
-                for r in stored["ranges"]], list(stored["uncovered"])
+        return from_json(json.loads(path.read_text()))
     except (OSError, ValueError, KeyError, TypeError):
         pass
-    ranges, uncovered = _joint_ranges(collision, pairs, step_rad, anchors=anchors)
+    value = compute()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         temporary = path.with_suffix(f".{os.getpid()}.tmp")
-        temporary.write_text(json.dumps({"ranges": [r.__dict__ | {"pairs": list(r.pairs)} for r in ranges],
-                                         "uncovered": uncovered}))
+        temporary.write_text(json.dumps(to_json(value)))
         os.replace(temporary, path)
     except OSError:
         pass
-    return ranges, uncovered
+    return value
+
+
+def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, anchors=()
+                         ) -> tuple[list[JointRange], list[str]]:
+    """:func:`_joint_ranges`, cached (:func:`_cached`) by what it depends on (the robot, the arm,
+    the pairs, the limits, the reference pose and the step): the grid costs ~15 s on Talos."""
+    model = collision.model
+    key = [collision.robot, list(collision.joints), [p.names for p in pairs], step_rad,
+           np.round(collision.q_ref, 12).tolist(), np.round(model.lowerPositionLimit, 12).tolist(),
+           np.round(model.upperPositionLimit, 12).tolist(), 1, [np.round(a, 9).tolist() for a in anchors]]
+    return _cached("joint_ranges", [key], lambda: _joint_ranges(collision, pairs, step_rad, anchors=anchors),
+                   lambda value: {"ranges": [r.__dict__ | {"pairs": list(r.pairs)} for r in value[0]],
+                                  "uncovered": value[1]},
+                   lambda stored: ([JointRange(r["joint"], r["name"], r["lower"], r["upper"], tuple(r["pairs"]),
+                                               r["margin_m"]) for r in stored["ranges"]], list(stored["uncovered"])))
+
+
+def _cached_capsules_for(collision: BodyCollision, indices, *options) -> tuple[list[Capsule], float]:
+    """:func:`_capsules_for`, cached (:func:`_cached`) by the pieces (their enclosing points and
+    placements, moving or fixed), the options and the fitting code itself (this module,
+    ``capsules`` and ``meshes``): the fits cost ~17 s on Talos."""
+    from hatopt.body import capsules as capsules_module, meshes as meshes_module
+
+    objects = collision.geometry.geometryObjects
+    key = [Path(m.__file__).read_bytes() for m in (capsules_module, meshes_module)] + [Path(__file__).read_bytes()]
+    key.append(list(options))
+    for i in indices:
+        centres, radii, triangles = enclosing_points(objects[i].geometry)
+        key += [np.ascontiguousarray(a, float).tobytes() for a in (centres, radii, objects[i].placement.homogeneous)]
+        key += [np.ascontiguousarray(triangles if triangles is not None else [], int).tobytes(),
+                int(objects[i].parentJoint > 0)]
+    return _cached("capsules", key, lambda: _capsules_for(collision, indices, *options),
+                   lambda value: {"capsules": [[c.a.tolist(), c.b.tolist(), c.radius] for c in value[0]],
+                                  "volume": value[1]},
+                   lambda stored: ([Capsule(np.array(a, float), np.array(b, float), float(r))
+                                    for a, b, r in stored["capsules"]], float(stored["volume"])))
 
 
 def _joint_ranges(collision: BodyCollision, pairs: list, step_rad: float, max_joints: int = 2,
@@ -438,7 +469,7 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
             volume = sum(c.volume for c in capsules)
         else:
             name = collision.link(indices[0])
-            capsules, volume = _capsules_for(collision, indices, max_capsules, min_gain, split_min_volume_m3,
+            capsules, volume = _cached_capsules_for(collision, indices, max_capsules, min_gain, split_min_volume_m3,
                                              split_edge_m)
         joint = objects[indices[0]].parentJoint
         first = len(proxies)
@@ -501,6 +532,49 @@ def _joint_frame(model: pin.Model, joint: int) -> int:
     return int(model.getFrameId(model.names[joint], pin.FrameType.JOINT))
 
 
+@functools.cache
+def _pair_distance(sphere_a: bool, sphere_b: bool) -> casadi.Function:
+    """:func:`smooth_distance` of two capsules given as (a, b, radius of each, world frame: 14
+    numbers) as one SX Function: called on each pair's symbolic ends, it is inlined in C++ rather
+    than rebuilt operation by operation in Python (19 s for Talos's 4570 pairs, now ~1 s)."""
+    x = casadi.SX.sym("capsules", 14)
+    d = smooth_distance(x[0:3], x[3:6], x[6], x[7:10], x[10:13], x[13], sphere_a, sphere_b)
+    return casadi.Function("pair_distance", [x], [d])
+
+
+def clearance_kernels(proxies: ProxySet, sym: SymbolicModel | None = None):
+    """The capsule-pair rows of :func:`clearance_function` (its first ``len(proxies.pairs)`` rows)
+    as ``planners.row_kernels.RowKernels``: one function of (q, the pair's capsules: ends a, b
+    and radius of each, 14 numbers; a moving capsule's ends in its joint's frame) per kind of
+    pair (the two joints, which capsules are spheres)."""
+    from hatopt.planners.row_kernels import RowKernels
+
+    model = proxies.collision.model
+    sym = SymbolicModel(model) if sym is None else sym
+    kinds: dict = {}
+    kind, params = [], []
+    for a, b in proxies.pairs:
+        pa, pb = proxies.proxies[a], proxies.proxies[b]
+        key = (pa.joint, pb.joint, pa.capsule.length == 0, pb.capsule.length == 0)
+        kind.append(kinds.setdefault(key, len(kinds)))
+        params.append(np.concatenate([pa.capsule.a, pa.capsule.b, [pa.capsule.radius],
+                                      pb.capsule.a, pb.capsule.b, [pb.capsule.radius]]))
+    functions = []
+    for joint_a, joint_b, sphere_a, sphere_b in kinds:
+        q, p = casadi.SX.sym("q", model.nq), casadi.SX.sym("p", 14)
+        ends = []
+        for joint, offset in ((joint_a, 0), (joint_b, 7)):
+            local = (p[offset : offset + 3], p[offset + 3 : offset + 6])
+            if joint == 0:
+                ends.append(local)
+            else:
+                pos, rot = sym.frame_placement(_joint_frame(model, joint))(q)
+                ends.append(tuple(pos + casadi.mtimes(rot, end) for end in local))
+        d = _pair_distance(sphere_a, sphere_b)(casadi.vertcat(*ends[0], p[6], *ends[1], p[13]))
+        functions.append(casadi.Function(f"pair_{joint_a}_{joint_b}", [q, p], [d], ["q", "p"], ["d"]))
+    return RowKernels(tuple(functions), np.array(kind, int), np.array(params, float).T.reshape(14, len(kind)))
+
+
 def clearance_function(proxies: ProxySet, sym: SymbolicModel | None = None) -> tuple[casadi.Function, list[str]]:
     """``(Function q -> d, row names)``: per capsule pair ``"<capsule>/<capsule>"``, a smooth
     lower bound of its signed distance (m), then per joint range its two sides (rad); add
@@ -521,7 +595,8 @@ def clearance_function(proxies: ProxySet, sym: SymbolicModel | None = None) -> t
     rows = []
     for a, b in proxies.pairs:
         ca, cb = proxies.proxies[a].capsule, proxies.proxies[b].capsule
-        rows.append(smooth_distance(*ends[a], ca.radius, *ends[b], cb.radius, ca.length == 0, cb.length == 0))
+        distance = _pair_distance(ca.length == 0, cb.length == 0)
+        rows.append(distance(casadi.vertcat(*ends[a], ca.radius, *ends[b], cb.radius)))
     for r in proxies.joint_ranges:  # rad, against the same lower bound: a little inside the range
         rows += [q[r.joint] - r.lower, r.upper - q[r.joint]]
     d = casadi.vertcat(*rows) if rows else casadi.SX(0, 1)

@@ -314,6 +314,8 @@ def _ctrl_c_stops_the_solver(counter: _IterationCounter):
 STRUCTURED = True
 # the inverse-dynamics rows differentiated node by node, compiled once per model (see node_derivatives)
 NODE_DERIVATIVES = True
+# clearance rows that are kernels (the body's capsule pairs) differentiated by them (see row_kernels)
+ROW_KERNELS = True
 
 # solvers built in this process, by the key of their NLP and options (see solve_nlp)
 _SOLVERS: OrderedDict = OrderedDict()
@@ -332,10 +334,12 @@ _BASE_DERIVATIVES: OrderedDict = OrderedDict()
 MAX_CACHED_BASES = 2
 
 
-def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None) -> dict:
+def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_rows=None) -> dict:
     """Ipopt's ``jac_g`` and ``hess_lag`` for an NLP whose constraints from ``first_path_row`` on
     are path rows, each a function of one node's q only (clearance; ``Transcription``), and whose
-    ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node.
+    ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node; the
+    first path rows may be ``kernel_rows`` (``row_kernels.KernelRows``), differentiated by their
+    compiled kernels rather than symbolically.
 
     CasADi would differentiate the whole NLP at once: the Hessian of the Lagrangian by colouring
     its ~60-wide bands, which the path rows then widen too (on talos_hat, 13 ms of build per
@@ -370,6 +374,12 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None) -> dict
         _, jac_nodes = node_rows.values_and_jacobian(X)
         jac_rows = ca.vertcat(jac_rows[: node_span[0], :], jac_nodes, jac_rows[node_span[0] :, :])
         hessian = hessian + node_rows.hessian_of(X, LG[node_span[0] : node_span[1]])
+    if kernel_rows is not None:
+        jac_kernels, hess_kernels = kernel_rows.jacobian_and_hessian(X, LG[end : end + kernel_rows.size])
+        jac_rows = ca.vertcat(jac_rows, jac_kernels)
+        hessian = hessian + hess_kernels
+        end += kernel_rows.size
+        g_path = g[end:]
     if g_path.shape[0]:
         lam_path = ca.SX.sym("lam_path", g_path.shape[0])
         jac_path = ca.Function("jac_path", [x, p], [ca.jacobian(g_path, x)])
@@ -381,8 +391,23 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None) -> dict
     return {"jac_g": jac_g, "hess_lag": hess_lag}
 
 
+def _compiled_record(parts: list) -> dict | None:
+    """One record of the compiled libraries the split derivatives use: ``parts`` (rows, scope),
+    rows ``NodeRows`` / ``KernelRows`` or None; the libraries, whether any was compiled now, the
+    scopes of those that are compiled, the first note of those that are not."""
+    records = [(rows.compiled, scope) for rows, scope in parts if rows is not None]
+    if not records:
+        return None
+    libraries = [record.get("library") for record, _ in records]
+    notes = [record["note"] for record, _ in records if record.get("note")]
+    return {"library": next((lib for lib in libraries if lib), None), "libraries": libraries,
+            "compiled_now": any(record.get("compiled_now") for record, _ in records),
+            "scope": ", ".join(scope for (record, scope) in records if record.get("library")) or None,
+            **({"note": notes[0]} if notes else {})}
+
+
 def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool, first_path_row: int | None = None,
-                   node_rows=None):
+                   node_rows=None, kernel_rows=None):
     """The solver of this NLP structure and these options, built once per process.
 
     The NLP's problem data are parameters (see ``Transcription``), so variants of a problem
@@ -398,7 +423,8 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
         and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact" \
         and (first_path_row is not None or node_rows is not None)
     key = nlp_key + json.dumps({"options": nlp_options, "compile": compile, "split": split,
-                                "nodes": None if node_rows is None else node_rows.first_row}, sort_keys=True)
+                                "nodes": None if node_rows is None else node_rows.first_row,
+                                "kernels": None if kernel_rows is None else kernel_rows.size}, sort_keys=True)
     if key in _SOLVERS:
         _SOLVERS.move_to_end(key)
         solver, counter, compiled = _SOLVERS[key]
@@ -407,10 +433,11 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     options = {**nlp_options, "iteration_callback": counter}
     compiled = None
     if split:
-        options.update(_derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows))
+        options.update(_derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows,
+                                    kernel_rows))
         solver = ca.nlpsol("hat_placement", backend, problem, options)
-        if node_rows is not None:
-            compiled = {**node_rows.compiled, "scope": "inverse dynamics per node"}
+        compiled = _compiled_record([(node_rows, "inverse dynamics per node"),
+                                     (kernel_rows, "the body's capsule pairs per kind")])
     elif compile:
         solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=nlp_key)
     else:
@@ -461,9 +488,11 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     with _option_errors(backend.name):
         node_rows = nlp.inverse_dynamics_rows() if NODE_DERIVATIVES and backend.name == "ipopt" and not compile \
             and hasattr(nlp, "inverse_dynamics_rows") else None
-        solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile,
-                                                   getattr(nlp, "first_path_row", None) if STRUCTURED else None,
-                                                   node_rows)
+        first_path_row = getattr(nlp, "first_path_row", None) if STRUCTURED else None
+        kernel_rows = nlp.kernel_rows() if ROW_KERNELS and first_path_row is not None and backend.name == "ipopt" \
+            and not compile and hasattr(nlp, "kernel_rows") else None
+        solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile, first_path_row,
+                                                   node_rows, kernel_rows)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()

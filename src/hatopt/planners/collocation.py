@@ -45,6 +45,7 @@ from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
 from hatopt.planners.node_derivatives import NodeRows, inverse_dynamics_functions
+from hatopt.planners.row_kernels import KernelRows
 from hatopt.planners.schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
 from hatopt.task import Task
 from hatopt.trajectory import PolynomialTrajectory, Trajectory
@@ -70,6 +71,7 @@ class PathConstraint:
     active: np.ndarray | None = None
     lazy: bool = True
     lazy_windows: bool = False  # rows whose window starts at 0 are imposed lazily too (see windowed)
+    kernels: object = None  # planners.row_kernels.RowKernels of the first rows, when they are kernels
 
     @property
     def lower_per_row(self) -> np.ndarray:
@@ -314,9 +316,11 @@ class Transcription:
         self.path_constraint_names = names
         lower = constraint.lower_per_row
         active = constraint.active
+        self.path_kernels = constraint.kernels
         if active is None and constraint.windows is None:
             self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), lower,
                                       np.full(len(names), np.inf), "m", "node", row_names=list(names)))
+            self.path_instances = (np.tile(np.arange(len(names)), self.nodes), np.repeat(np.arange(self.nodes), len(names)))
             return
         if active is None:
             active = constraint.allowed(self.node_times(1.0))
@@ -325,12 +329,30 @@ class Transcription:
         for k in np.flatnonzero(active.any(axis=0)):
             rows = tuple(int(r) for r in np.flatnonzero(active[:, k]))
             at_node[int(k)] = dict(zip(rows, ca.vertsplit(subsets(rows)(self.Q[:, int(k)]))))
+        instances = ([], [])  # (row, node) of every path constraint, in constraint order
         for row in np.flatnonzero(active.any(axis=1)):
             nodes = np.flatnonzero(active[row])
+            instances[0].append(np.full(len(nodes), row))
+            instances[1].append(nodes)
             expr = ca.horzcat(*[at_node[int(k)][int(row)] for k in nodes])
             name = "descent" if names[row].startswith("descent/") else "clearance"
             self.blocks.append(_Block(name, expr, lower[[row]], np.array([np.inf]), "m", "node", nodes,
                                       row_names=[names[row]]))
+        self.path_instances = tuple(np.concatenate(part).astype(int) if part else np.zeros(0, int) for part in instances)
+
+    def kernel_rows(self, compile: bool = True):
+        """The path rows that are kernels (``planners.row_kernels.KernelRows``: the first ones of
+        the path rows, in constraint order), or None: no kernels, or not first (every row at every
+        node, node by node), or a layout whose solver reorders the rows."""
+        kernels = getattr(self, "path_kernels", None)
+        if kernels is None or not isinstance(self.layout, Plain):
+            return None
+        rows, nodes = self.path_instances
+        is_kernel = rows < kernels.rows
+        count = int(is_kernel.sum())
+        if not count or not is_kernel[:count].all():
+            return None
+        return KernelRows(kernels, rows[:count], nodes[:count], np.arange(self.nodes) * self.per_node, compile)
 
     def inverse_dynamics_rows(self, compile: bool = True):
         """The inverse-dynamics rows as :class:`~hatopt.planners.node_derivatives.NodeRows` (their

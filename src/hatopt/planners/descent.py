@@ -140,7 +140,7 @@ def descent_heads(task) -> set[str]:
     return head_bodies(task.body, task.place_on, task.placement.opening_z_m - bulge)
 
 
-def body_with_descent(task, clearance, names: list[str], guard: float) -> PathConstraint:
+def body_with_descent(task, clearance, names: list[str], guard: float, kernels=None) -> PathConstraint:
     """The body's capsule rows (``clearance``, ``names`` as ``body.proxies``) and the descent rows:
     the hat's capsules against the head it goes on (and what is fixed to it, :func:`head_bodies`)
     only until the descent starts (then the descent rows keep the crown on the head's axis and
@@ -158,4 +158,4 @@ def body_with_descent(task, clearance, names: list[str], guard: float) -> PathCo
     q = casadi.SX.sym("q", task.model.nq)
     both = casadi.Function("path", [q], [casadi.vertcat(clearance(q), descent(q))], ["q"], ["g"])
     return PathConstraint(both, names + descent_names, np.array([guard] * len(names) + descent_lower),
-                          tuple(windows) + descent_windows, lazy_windows=True)
+                          tuple(windows) + descent_windows, lazy_windows=True, kernels=kernels)

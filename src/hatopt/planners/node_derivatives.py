@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from hatopt.planners.compiled import cached_library
+from hatopt.planners.row_kernels import block_diagonal
 
 
 @dataclass
@@ -72,16 +73,9 @@ class NodeRows:
     def _placed(self, block: ca.Sparsity, row_step: int | None, nx: int) -> ca.Sparsity:
         """The block's sparsity repeated along the diagonal: node k's columns at offsets[k], its
         rows at k·row_step (the Jacobian) or at offsets[k] too (the Hessian)."""
-        rows, cols = (np.asarray(v, int) for v in block.get_triplet())
         nodes = len(self.offsets)
         row_offsets = self.offsets if row_step is None else np.arange(nodes) * row_step
-        height = nx if row_step is None else row_step * nodes
-        all_rows = (row_offsets[:, None] + rows[None, :]).ravel()
-        all_cols = (self.offsets[:, None] + cols[None, :]).ravel()
-        placed = ca.Sparsity.triplet(height, nx, all_rows.tolist(), all_cols.tolist())
-        if placed.nnz() != block.nnz() * nodes:
-            raise ValueError("node blocks overlap: the nodes' variables are not consecutive")
-        return placed
+        return block_diagonal(block, row_offsets, self.offsets, nx if row_step is None else row_step * nodes, nx)
 
 
 _FUNCTIONS: dict = {}  # per process: node functions by the serialised RNEA they differentiate

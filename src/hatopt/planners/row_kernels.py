@@ -1,0 +1,124 @@
+"""Clearance rows as a few compiled kernels: their derivatives without a per-round symbolic build.
+
+A humanoid's clearance rows are thousands of capsule pairs, each the same smooth distance between
+two capsules carried by two joints (or one joint and the fixed body); only the capsules' numbers
+differ. Differentiating each lazy round's rows symbolically (CasADi's SX Jacobian and Hessian of
+every imposed row, then building and interpreting those functions) took most of Talos's solve:
+130 s of build over three rounds and most of the evaluations (README). Here each *kind* of row,
+(joint a, joint b, which ends are spheres), is one function of (q, the pair's 14 numbers), whose
+gradient and Hessian in q are generated as C once per robot and hat (cached on disk); a round maps
+them over its imposed (row, node) pairs with the numbers as inputs, and places the results into
+the NLP's Jacobian and Hessian (sums per node) by sparsity casts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hatopt.planners.compiled import cached_library
+
+
+@dataclass(frozen=True)
+class RowKernels:
+    """Rows 0..K-1 of a path constraint as kernels: row r is ``functions[kind[r]](q, params[:, r])``."""
+
+    functions: tuple  # SX Functions (q, p) -> a scalar
+    kind: np.ndarray  # (K,) int
+    params: np.ndarray  # (number of parameters, K)
+
+    @property
+    def rows(self) -> int:
+        return len(self.kind)
+
+
+_DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions by the kernels' serialised form
+
+
+def kernel_derivatives(kernels: RowKernels, compile: bool = True) -> tuple[list, list, dict]:
+    """Per kind, (q, p) -> (d, dd/dq) and (q, p, lam) -> triu(lam d²d/dq²) (dense upper triangle);
+    compiled C from the cache when ``compile`` and a compiler allow it, else the SX functions."""
+    key = (tuple(f.serialize() for f in kernels.functions), compile)
+    if key in _DERIVATIVES:
+        gradients, hessians, record = _DERIVATIVES[key]
+        return gradients, hessians, {**record, "compiled_now": False}
+    gradients, hessians = [], []
+    for i, function in enumerate(kernels.functions):
+        q, p, lam = ca.SX.sym("q", function.size1_in(0)), ca.SX.sym("p", function.size1_in(1)), ca.SX.sym("lam")
+        d = function(q, p)
+        hessian = ca.triu(ca.densify(ca.hessian(d, q)[0]))
+        gradients.append(ca.Function(f"row_kernel_{i}_grad", [q, p], [d, ca.densify(ca.gradient(d, q))]))
+        hessians.append(ca.Function(f"row_kernel_{i}_hess", [q, p, lam], [lam * hessian]))
+    record = {"library": None, "compiled_now": False, "note": "not compiled"}
+    if compile:
+        library, record = cached_library(gradients + hessians, "rows")
+        if library is not None:
+            gradients = [ca.external(f.name(), str(library)) for f in gradients]
+            hessians = [ca.external(f.name(), str(library)) for f in hessians]
+    _DERIVATIVES[key] = (gradients, hessians, record)
+    return gradients, hessians, record
+
+
+@dataclass
+class KernelRows:
+    """The kernel rows a transcription imposes, in its constraint order: instance i is row
+    ``rows[i]`` at node ``nodes[i]``, whose q starts at ``q_offsets[nodes[i]]`` in the NLP's x."""
+
+    kernels: RowKernels
+    rows: np.ndarray
+    nodes: np.ndarray
+    q_offsets: np.ndarray
+    compile: bool = True
+    compiled: dict = field(default_factory=dict, init=False)  # the kernels' library record, once differentiated
+
+    @property
+    def size(self) -> int:
+        return len(self.rows)
+
+    def jacobian_and_hessian(self, x: ca.MX, lam: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """(d(rows)/dx, upper triangle of Σ lam_i d²(row_i)/dx²) for the NLP's x and the rows'
+        multipliers ``lam`` (``size`` of them)."""
+        gradients, hessians, self.compiled = kernel_derivatives(self.kernels, self.compile)
+        n, nx, nodes = self.kernels.functions[0].size1_in(0), x.shape[0], len(self.q_offsets)
+        kinds = self.kernels.kind[self.rows]
+        parts, position = [], np.empty((self.size, n), int)
+        hessian_sum, start = 0, 0
+        for kind in np.unique(kinds):
+            chosen = np.flatnonzero(kinds == kind)
+            count = len(chosen)
+            index = (self.q_offsets[self.nodes[chosen]][:, None] + np.arange(n)[None, :]).ravel()
+            q = ca.reshape(x[index.tolist()], n, count)
+            p = ca.DM(self.kernels.params[:, self.rows[chosen]])
+            _, grad = gradients[kind].map(count)(q, p)
+            parts.append(ca.vec(grad))
+            position[chosen] = start + np.arange(count)[:, None] * n + np.arange(n)[None, :]
+            start += count * n
+            hess = hessians[kind].map(count)(q, p, ca.reshape(lam[chosen.tolist()], 1, count))
+            triangle = hessians[kind].sparsity_out(0).nnz()
+            per_pair = ca.reshape(ca.sparsity_cast(hess, ca.Sparsity.dense(triangle * count, 1)), triangle, count)
+            to_nodes = ca.DM(ca.Sparsity.triplet(count, nodes, np.arange(count).tolist(), self.nodes[chosen].tolist()), 1.0)
+            hessian_sum = hessian_sum + ca.mtimes(per_pair, to_nodes)
+        rows = np.repeat(np.arange(self.size), n)
+        cols = (self.q_offsets[self.nodes][:, None] + np.arange(n)[None, :]).ravel()
+        order = np.lexsort((rows, cols))  # CasADi's column-major order of the nonzeros
+        values = ca.vertcat(*parts)[position.ravel()[order].tolist()]
+        jacobian = ca.sparsity_cast(values, ca.Sparsity.triplet(self.size, nx, rows[order].tolist(), cols[order].tolist()))
+        block = hessians[0].sparsity_out(0)
+        hessian = ca.sparsity_cast(ca.vec(hessian_sum), block_diagonal(block, self.q_offsets, self.q_offsets, nx, nx))
+        return jacobian, hessian
+
+
+def block_diagonal(block: ca.Sparsity, row_offsets: np.ndarray, col_offsets: np.ndarray, height: int,
+                   width: int) -> ca.Sparsity:
+    """``block`` repeated at (row_offsets[k], col_offsets[k]); the blocks' column ranges must be
+    increasing and disjoint, so that the nonzeros of the blocks side by side (block 0's first, in
+    CasADi's column-major order) are those of the result in its own order."""
+    rows, cols = (np.asarray(v, int) for v in block.get_triplet())
+    all_rows = (np.asarray(row_offsets)[:, None] + rows[None, :]).ravel()
+    all_cols = (np.asarray(col_offsets)[:, None] + cols[None, :]).ravel()
+    placed = ca.Sparsity.triplet(height, width, all_rows.tolist(), all_cols.tolist())
+    if placed.nnz() != block.nnz() * len(row_offsets):
+        raise ValueError("blocks overlap: the nodes' variables are not consecutive")
+    return placed

@@ -1,0 +1,135 @@
+"""The body's capsule rows as compiled kernels (``planners.row_kernels``).
+
+References: the rows of ``body.proxies.clearance_function`` (the symbolic rows the optimiser
+imposes) at random configurations, and CasADi's own Jacobian and Hessian of the same rows written
+as one SX expression of a made-up NLP vector; on Talos's hat problem, the derivatives Ipopt gets
+with and without the kernels (slow).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from hatopt.body.collision import body_collision
+from hatopt.body.proxies import clearance_function, clearance_kernels, fit_proxies
+from hatopt.planners import row_kernels
+from hatopt.planners.row_kernels import KernelRows, RowKernels, block_diagonal
+
+TALOS_ARM = [f"arm_left_{i}_joint" for i in range(1, 8)]
+
+
+@pytest.fixture(scope="module")
+def talos_arm():
+    proxies = fit_proxies(body_collision("talos", TALOS_ARM))
+    function, _ = clearance_function(proxies)
+    return proxies, function, clearance_kernels(proxies)
+
+
+def test_kernels_are_the_clearance_functions_capsule_rows(talos_arm):
+    proxies, function, kernels = talos_arm
+    model = proxies.collision.model
+    assert kernels.rows == len(proxies.pairs) > 100
+    assert 5 <= len(kernels.functions) < kernels.rows  # a few kinds, each shared by many pairs
+    rng = np.random.default_rng(2)
+    for q in rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (4, model.nq)):
+        rows = np.asarray(function(q)).ravel()[: kernels.rows]
+        by_kernel = [float(kernels.functions[k](q, kernels.params[:, r])) for r, k in enumerate(kernels.kind)]
+        assert np.allclose(by_kernel, rows, rtol=0, atol=1e-12)
+        assert rows.min() < 0.05 < rows.max()  # near and far pairs both checked
+
+
+def _made_up_nlp(kernels, function, nodes=4, padding=3, seed=0):
+    """x = [q_0, pad, q_1, pad, ...]; instances (row, node) drawn at random, sorted by row as a
+    transcription imposes them; the reference: the same rows as one SX vector of x."""
+    rng = np.random.default_rng(seed)
+    nq = kernels.functions[0].size1_in(0)
+    per_node = nq + padding
+    x = ca.SX.sym("x", per_node * nodes)
+    pairs = sorted({(int(r), int(k)) for r, k in zip(rng.integers(0, kernels.rows, 60), rng.integers(0, nodes, 60))})
+    rows, at = (np.array(v, int) for v in zip(*pairs))
+    expression = ca.vertcat(*[function(x[k * per_node : k * per_node + nq])[int(r)] for r, k in zip(rows, at)])
+    return x, expression, KernelRows(kernels, rows, at, np.arange(nodes) * per_node, compile=False), rng
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_kernel_rows_derivatives_are_casadis_of_the_same_rows(talos_arm, compiled):
+    proxies, function, kernels = talos_arm
+    if compiled:  # two kinds only: the same C path at a fraction of the compile time
+        keep = np.flatnonzero(kernels.kind < 2)
+        kernels = RowKernels(kernels.functions[:2], kernels.kind[keep], kernels.params[:, keep])
+        function = ca.Function("two_kinds", [q := ca.SX.sym("q", proxies.collision.model.nq)],
+                               [ca.vertcat(*[ca.vertsplit(function(q))[int(r)] for r in keep])])
+    x, expression, rows, rng = _made_up_nlp(kernels, function)
+    rows = replace(rows, compile=compiled)
+    assert len(set(rows.nodes)) > 1 and len(set(rows.kernels.kind[rows.rows])) > 1
+    lam = ca.SX.sym("lam", rows.size)
+    X, LAM = ca.MX.sym("x", x.shape[0]), ca.MX.sym("lam", rows.size)
+    ours = ca.Function("ours", [X, LAM], list(rows.jacobian_and_hessian(X, LAM)))
+    reference = ca.Function("reference", [x, lam], [ca.jacobian(expression, x),
+                                                     ca.triu(ca.hessian(ca.dot(lam, expression), x)[0])])
+    _, _, record = row_kernels.kernel_derivatives(rows.kernels, compiled)
+    assert (record["library"] is not None) == compiled
+    model = proxies.collision.model
+    for _ in range(3):
+        q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (x.shape[0] // model.nq + 1, model.nq))
+        xv, lv = rng.normal(0, 1, x.shape[0]), rng.normal(0, 1, rows.size)
+        for k in range(len(rows.q_offsets)):
+            xv[rows.q_offsets[k] : rows.q_offsets[k] + model.nq] = q[k]
+        jac, hess = (np.array(m.full()) for m in ours(xv, lv))
+        jac_ref, hess_ref = (np.array(m.full()) for m in reference(xv, lv))
+        assert np.abs(hess_ref).max() > 1e-3  # curvature there to compare
+        assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
+        assert np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
+
+
+def test_block_diagonal_refuses_overlapping_blocks():
+    block = ca.Sparsity.dense(3, 3)
+    assert block_diagonal(block, np.array([0, 3]), np.array([0, 3]), 6, 6).nnz() == 18
+    with pytest.raises(ValueError, match="overlap"):
+        block_diagonal(block, np.array([0, 2]), np.array([0, 2]), 6, 6)
+
+
+@pytest.mark.slow
+def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
+    """Talos's hat problem on 4 intervals, 5 % of its clearance rows imposed at random (as a lazy
+    round would): Ipopt's jac_g and hess_lag with the kernels equal those differentiated
+    symbolically, row for row."""
+    from hatopt.checks.diagnose import precheck
+    from hatopt.pipeline import baseline_duration, path_constraint
+    from hatopt.planners.backends import _derivatives
+    from hatopt.planners.baseline import plan_baseline
+    from hatopt.planners.collocation import Transcription
+    from hatopt.planners.schemes import make_scheme
+    from hatopt.problem import Discretisation as Mesh, load_problem
+    from hatopt.task import resolve
+
+    from conftest import ROOT
+
+    problem = load_problem(ROOT / "problems" / "talos_hat.yaml").model_copy(update={
+        "transcription": Mesh(intervals=4, method="hermite-simpson"), "refine": None, "multistart": None})
+    task = resolve(problem)
+    goal = precheck(task)
+    warm = plan_baseline(task, goal, baseline_duration(task, goal)[0]).trajectory
+    constraint = path_constraint(task)
+    scheme, fractions = make_scheme("hermite-simpson"), np.full(4, 0.25)
+    allowed = constraint.allowed(Transcription(task, scheme, fractions, warm).node_times(1.0))
+    rng = np.random.default_rng(1)
+    constraint = replace(constraint, active=allowed & (rng.random(allowed.shape) < 0.05))
+    nlp = Transcription(task, scheme, fractions, warm, path_constraint=constraint)
+    kernels, nodes = nlp.kernel_rows(), nlp.inverse_dynamics_rows()
+    assert kernels is not None and 500 < kernels.size < int(constraint.active.sum())  # descent rows stay symbolic
+    x, p = nlp.variables(), nlp.parameters()
+    g, _, _ = nlp.constraints()
+    ours = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, kernels)
+    symbolic = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, None)
+    for _ in range(2):
+        xv = nlp.initial_guess() + rng.normal(0, 0.1, x.shape[0])
+        pv, lf, lg = nlp.parameter_values(), rng.normal(), rng.normal(0, 1, g.shape[0])
+        jac, jac_ref = (np.array(d["jac_g"](xv, pv)[1].full()) for d in (ours, symbolic))
+        hess, hess_ref = (np.array(d["hess_lag"](xv, pv, lf, lg).full()) for d in (ours, symbolic))
+        assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
+        assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
