@@ -199,3 +199,26 @@ def test_joint_ranges_keep_the_pairs_the_capsules_leave_uncovered_apart(fitted):
     expected = [v for r in fitted.joint_ranges for v in (q[r.joint] - r.lower, r.upper - q[r.joint])]
     np.testing.assert_allclose(rows, expected)
     assert all(n.startswith("range:") for n in names[len(fitted.pairs):])
+
+
+def test_capsule_fits_read_back_from_the_cache_are_the_fits(tmp_path, monkeypatch):
+    """G1's arm: fitted into an empty cache, read back, and refitted over a damaged file: the same
+    capsules to the bit (the fit is cached by its inputs and code, JSON keeps every float)."""
+    monkeypatch.setenv("HATOPT_CACHE_DIR", str(tmp_path))
+    collision = body_collision("g1", G1_ARM)
+
+    def capsules():
+        return [(p.name, p.capsule.a.tobytes(), p.capsule.b.tobytes(), p.capsule.radius)
+                for p in fit_proxies(collision).proxies]
+
+    fitted_now = capsules()
+    files = sorted(tmp_path.glob("capsules_*.json"))
+    assert len(files) >= len({name.split(".")[0] for name, *_ in fitted_now}) - 2  # one per body (the hat's not)
+    import hatopt.body.proxies as proxies
+
+    fit = proxies._capsules_for
+    monkeypatch.setattr(proxies, "_capsules_for", lambda *args: pytest.fail("refitted with the fits in the cache"))
+    assert capsules() == fitted_now
+    monkeypatch.setattr(proxies, "_capsules_for", fit)
+    files[0].write_text("{not json")
+    assert capsules() == fitted_now

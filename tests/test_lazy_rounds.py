@@ -68,6 +68,13 @@ def test_the_path_rows_derivatives_are_casadis_own(head):
     np.testing.assert_allclose(J.full(), jacobian(x0, p0).full(), rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(functions["hess_lag"](x0, p0, 0.7, lg).full(), hessian(x0, p0, 0.7, lg).full(),
                                rtol=1e-9, atol=1e-8)
+    f_value, gradient = functions["grad_f"](x0, p0)
+    assert float(f_value) == pytest.approx(float(ca.Function("f", [x, p], [f])(x0, p0)), rel=1e-14)
+    np.testing.assert_allclose(gradient.full(), ca.Function("df", [x, p], [ca.gradient(f, x)])(x0, p0).full(),
+                               rtol=1e-12, atol=1e-12)
+    problem = functions["problem"]  # the same NLP over MX symbols, as nlpsol gets it
+    f_mx, g_mx = ca.Function("fg", [problem["x"], problem["p"]], [problem["f"], problem["g"]])(x0, p0)
+    assert float(f_mx) == float(f_value) and np.array_equal(np.asarray(g_mx), np.asarray(g_value))
 
 
 def test_multipliers_carry_over_constraint_by_constraint(head):

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hatopt.planners.compiled import compiled_nlpsol, library_key
+from hatopt.planners.compiled import compiled_nlpsol, library_key, nlp_function
 from hatopt.planners.layouts import LAYOUTS
 
 # Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise:
@@ -347,7 +347,11 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
     one compiled function of one node, mapped; the rest of the NLP (the limits, pose, objective:
     the same in every lazy round on one mesh) is differentiated once and kept, and the path rows
     apart, where each row's derivatives involve only its node's q. The sum is the same exact
-    Hessian; only the build and the evaluations are cheaper."""
+    Hessian; only the build and the evaluations are cheaper.
+
+    Returns nlpsol's options ``jac_g``, ``hess_lag`` and ``grad_f``, and ``problem``: the NLP
+    over MX symbols calling SX functions of f and of g (so that nlpsol does not analyse the SX
+    graph again, and evaluating f does not evaluate g)."""
     end = g.shape[0] if first_path_row is None else first_path_row
     node_span = (0, 0) if node_rows is None else (node_rows.first_row, node_rows.first_row + node_rows.rows)
     g_base = ca.vertcat(g[: node_span[0]], g[node_span[1] : end])
@@ -365,8 +369,8 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
         _BASE_DERIVATIVES[key] = (jac_base, hess_base)
         if len(_BASE_DERIVATIVES) > MAX_CACHED_BASES:
             _BASE_DERIVATIVES.popitem(last=False)
-    constraints = ca.Function("g", [x, p], [g])
     X, P = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
+    f_value, g_value = ca.Function("f", [x, p], [f])(X, P), ca.Function("g", [x, p], [g])(X, P)
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
     jac_rows = jac_base(X, P)
     hessian = hess_base(X, P, LF, ca.vertcat(LG[: node_span[0]], LG[node_span[1] : end]))
@@ -386,9 +390,10 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
         hess_path = ca.Function("hess_path", [x, p, lam_path], [ca.triu(ca.hessian(ca.dot(lam_path, g_path), x)[0])])
         jac_rows = ca.vertcat(jac_rows, jac_path(X, P))
         hessian = hessian + hess_path(X, P, LG[end:])
-    jac_g = ca.Function("nlp_jac_g", [X, P], [constraints(X, P), jac_rows], ["x", "p"], ["g", "jac_g_x"])
+    jac_g = ca.Function("nlp_jac_g", [X, P], [g_value, jac_rows], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG], [hessian], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-    return {"jac_g": jac_g, "hess_lag": hess_lag}
+    grad_f = ca.Function("nlp_grad_f", [x, p], [f, ca.gradient(f, x)], ["x", "p"], ["f", "grad_f_x"])
+    return {"jac_g": jac_g, "hess_lag": hess_lag, "grad_f": grad_f, "problem": {"x": X, "p": P, "f": f_value, "g": g_value}}
 
 
 def _compiled_record(parts: list) -> dict | None:
@@ -418,7 +423,8 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     iteration callback every solver carries costs nothing measurable. Returns (solver,
     iteration counter, compiled record).
     """
-    nlp_key = library_key(backend, problem, nlp_options)
+    oracle = nlp_function(problem)
+    nlp_key = library_key(backend, problem, nlp_options, oracle)
     split = not compile and backend == "ipopt" \
         and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact" \
         and (first_path_row is not None or node_rows is not None)
@@ -433,9 +439,10 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     options = {**nlp_options, "iteration_callback": counter}
     compiled = None
     if split:
-        options.update(_derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows,
-                                    kernel_rows))
-        solver = ca.nlpsol("hat_placement", backend, problem, options)
+        derivatives = _derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows,
+                                   kernel_rows)
+        split_problem = derivatives.pop("problem")
+        solver = ca.nlpsol("hat_placement", backend, split_problem, {**options, **derivatives})
         compiled = _compiled_record([(node_rows, "inverse dynamics per node"),
                                      (kernel_rows, "the body's capsule pairs per kind")])
     elif compile:

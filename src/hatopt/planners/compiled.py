@@ -47,13 +47,14 @@ def find_compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc"))
 
 
-def library_key(backend: str, nlp: dict, options: dict) -> str:
-    """A hash of what the generated code depends on."""
+def library_key(backend: str, nlp: dict, options: dict, oracle: ca.Function | None = None) -> str:
+    """A hash of what the generated code depends on (``oracle``: :func:`nlp_function` of ``nlp``,
+    when the caller has it already)."""
     digest = hashlib.sha256()
     structure = {k: v for k, v in options.items() if k in ("N", "nx", "nu", "ng", "structure_detection")}
     for part in (ca.__version__, backend, " ".join(COMPILER_FLAGS), repr(sorted(structure.items()))):
         digest.update(part.encode())
-    digest.update(_nlp_function(nlp).serialize().encode())
+    digest.update((oracle or nlp_function(nlp)).serialize().encode())
     return digest.hexdigest()[:24]
 
 
@@ -115,7 +116,7 @@ def _load_error(library: Path, name: str = "nlp") -> str | None:
     return None
 
 
-def _nlp_function(nlp: dict) -> ca.Function:
+def nlp_function(nlp: dict) -> ca.Function:
     """The NLP as nlpsol's oracle: (x, p) -> (f, g)."""
     p = nlp.get("p", ca.SX(0, 1))
     return ca.Function("nlp", {"x": nlp["x"], "p": p, "f": nlp["f"], "g": nlp["g"]}, ["x", "p"], ["f", "g"])
@@ -123,7 +124,7 @@ def _nlp_function(nlp: dict) -> ca.Function:
 
 def _compile(solver, nlp: dict, compiler: str, library: Path) -> str | None:
     """Generate and compile the solver's functions into ``library``; an error message or None."""
-    functions = [_nlp_function(nlp)] + [solver.get_function(name) for name in SOLVER_FUNCTIONS
+    functions = [nlp_function(nlp)] + [solver.get_function(name) for name in SOLVER_FUNCTIONS
                                         if solver.has_function(name)]
     return compile_functions(functions, compiler, library)
 
