@@ -119,6 +119,10 @@ def test_cli_writes_the_report_and_the_3d_figures(tmp_path):
      "duration_bounds_s (line 48): lower bound 2 s is not below the upper bound 1 s"),
     (("duration_s: 3.0", "duration_s: 3.0\nscene: {margin_m: 0.02}"), "scene (line 48): obstacles are supported for planar "
                                                                       "arms only"),
+    (("tip_frame: gripper_left_base_link", "tip_frame: gripper_left_base_link\n  velocity_cap_rad_s: [1, 2]"),
+     "robot.velocity_cap_rad_s (line 20): has 2 values but the arm has 7 joints"),
+    (("tip_frame: gripper_left_base_link", "tip_frame: gripper_left_base_link\n  velocity_cap_rad_s: -1"),
+     "robot.velocity_cap_rad_s"),
 ])
 def test_bad_spatial_files_name_the_field(change, message):
     text = TALOS.read_text()
@@ -126,6 +130,21 @@ def test_bad_spatial_files_name_the_field(change, message):
     with pytest.raises(ProblemError) as caught:
         parse_problem(text.replace(*change), "talos.yaml")
     assert message in str(caught.value), str(caught.value)
+
+
+def test_a_velocity_cap_lowers_the_urdfs_limits_and_only_those_above_it():
+    text = TALOS.read_text()
+    urdf = parse_problem(text, "talos.yaml").build_model().velocityLimit
+    capped = parse_problem(text.replace("tip_frame: gripper_left_base_link",
+                                        "tip_frame: gripper_left_base_link\n  velocity_cap_rad_s: 2.5"),
+                           "talos.yaml").build_model().velocityLimit
+    assert urdf.min() < 2.5 < urdf.max()  # Talos's URDF: 1.95 to 5.9 rad/s
+    assert np.array_equal(capped, np.minimum(urdf, 2.5))
+    per_joint = [1, 2, 3, 4, 5, 6, 7]
+    capped = parse_problem(text.replace("tip_frame: gripper_left_base_link",
+                                        f"tip_frame: gripper_left_base_link\n  velocity_cap_rad_s: {per_joint}"),
+                           "talos.yaml").build_model().velocityLimit
+    assert np.array_equal(capped, np.minimum(urdf, per_joint))
 
 
 def test_an_unreachable_spatial_goal_is_reported_before_any_solver(tmp_path):

@@ -186,6 +186,9 @@ class LoadedArm(Strict):
     # where the hat's brim edge is held, in tip_frame (e.g. between the fingertips): the gripper
     # frame of the hat's conventions (x along the brim to the crown's axis, the crown on -y)
     grasp: Grasp | None = None
+    # the URDF's velocity limits, capped at this (one value or one per joint): a humanoid's URDF may
+    # allow speeds no one puts a hat on with (G1: 22-37 rad/s), which a coarse mesh then exploits
+    velocity_cap_rad_s: PerJoint(Positive) | None = None
 
     @property
     def n_joints(self) -> int:
@@ -198,7 +201,10 @@ class LoadedArm(Strict):
     def build_model(self, payload: Payload | None, name: str) -> pin.Model:
         """The arm cut out of the robot, with the hat at the tip frame (see ``robots.loaded_arm``)."""
         grasp = None if self.grasp is None else self.grasp.placement()
-        return loaded_arm(self.name, self.joints, self.tip_frame, payload, grasp)
+        model = loaded_arm(self.name, self.joints, self.tip_frame, payload, grasp)
+        if self.velocity_cap_rad_s is not None:
+            model.velocityLimit = np.minimum(model.velocityLimit, _joint_array(self.velocity_cap_rad_s, self.n_joints))
+        return model
 
     def check(self, problem: Problem, shared: list[Issue]) -> None:
         """Raise :class:`Issues` for unknown joints or frames, a start of the wrong length or outside
@@ -215,6 +221,9 @@ class LoadedArm(Strict):
                                     + (f"; did you mean {hint!r}?" if hint else "")))
         if len(set(self.joints)) != len(self.joints):
             issues.append(Issue(("robot", "joints"), "lists a joint twice"))
+        if isinstance(self.velocity_cap_rad_s, list) and len(self.velocity_cap_rad_s) != self.n_joints:
+            issues.append(Issue(("robot", "velocity_cap_rad_s"), f"has {len(self.velocity_cap_rad_s)} values but the "
+                                                                 f"arm has {self.n_joints} joints"))
         if len(problem.start.q_deg) != self.n_joints:
             issues.append(Issue(("start", "q_deg"), f"has {len(problem.start.q_deg)} values but the arm has "
                                                     f"{self.n_joints} joints", see=(("robot", "joints"),),
