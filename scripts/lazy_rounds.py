@@ -1,8 +1,8 @@
 """The lazy rounds of a 3-D problem's first solve, one line each: rows, iterations, build and solve
 time, how deep the plan goes through rows it did not impose, and the process's memory.
 
-    python scripts/lazy_rounds.py problems/experimental/g1_hat.yaml            # docs/body-collision.md
-    python scripts/lazy_rounds.py problems/experimental/g1_hat.yaml norestart  # no restart rule
+    python scripts/lazy_rounds.py problems/g1_hat.yaml            # docs/body-collision.md
+    python scripts/lazy_rounds.py problems/g1_hat.yaml norestart  # no restart rule
 
 The solve is ``collocation.transcribe_and_solve`` from the baseline's quintic, as ``hatopt solve``
 starts it; the functions it calls are wrapped to print, nothing else changes.

@@ -44,7 +44,7 @@ _cache: dict = {}
 # problems whose full solve takes a minute here and which several fast tests solve: the tests of
 # one run on one xdist worker (`--dist loadgroup` in pyproject's addopts), so `solved` solves it
 # once per run instead of once per worker that happens to get one of them
-SHARED_SOLVES = ("hat_3r", "hat_3r_head", "hat_3r_weak_shoulder", "talos_hat")
+SHARED_SOLVES = ("hat_3r", "hat_3r_head", "hat_3r_weak_shoulder", "talos_hat", "g1_hat")
 
 
 def shares_solve(item) -> str | None:

@@ -167,7 +167,7 @@ def test_the_hat_leaves_only_the_head_it_goes_over_during_the_descent(name, expe
     from hatopt.problem import load_problem
     from hatopt.task import resolve
 
-    folder = ROOT / "problems" / ("experimental" if name == "g1_hat" else "")
+    folder = ROOT / "problems"
     task = resolve(load_problem(folder / f"{name}.yaml"))
     fixed = head_bodies(task.body, task.place_on)
     assert descent_heads(task) == expected

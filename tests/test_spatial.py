@@ -49,8 +49,29 @@ def test_the_optimum_puts_the_hat_on_the_head_clear_of_the_body_and_the_baseline
     assert verdict.effort < 0.6 * baseline.effort  # 411 vs 847 N²m²s measured
 
 
-# G1 joins when problems/experimental/g1_hat.yaml solves (its refinement ran out of memory, 2026-12-22)
-HUMANOIDS = [pytest.param(TALOS, id="talos", marks=pytest.mark.solves("talos_hat"))]
+G1 = ROOT / "problems" / "g1_hat.yaml"
+HUMANOIDS = [pytest.param(TALOS, id="talos", marks=pytest.mark.solves("talos_hat")),
+             pytest.param(G1, id="g1", marks=pytest.mark.solves("g1_hat"))]
+
+
+@pytest.mark.slow  # a G1 solve with the body's and the hat's capsules: 8 minutes
+@pytest.mark.solves("g1_hat")
+def test_g1_puts_the_hat_on_its_head_clear_of_its_body_and_the_baseline_does_not():
+    """The second humanoid, judged by the same gate: coal on G1's meshes and the hat's at 1 kHz
+    finds the optimum clear of the body, the crown centred and level on the head and lowered
+    down its axis; the quintic to the same IK solution never comes down the axis and pushes the
+    crown's top into the head."""
+    run = solved(G1)
+    verdict, baseline = run.verdict, run.baseline_verdict
+    assert run.result.success and verdict.feasible, verdict.violations
+    assert verdict.body_pairs_checked > 150 and verdict.min_clearance_m > 0
+    assert verdict.placement["axis_offset_m"] < 5e-3 and abs(verdict.placement["brim_tilt_deg"]) < 1
+    assert -1e-3 <= verdict.placement["crown_inside_distance_m"] <= 5e-4  # resting on the head
+    assert verdict.placement["descent"]["max_lateral_m"] <= 2e-3
+    assert np.all(np.abs(run.result.trajectory.sample(run.result.trajectory.knots)["v"]) <= 3.0 + 1e-6)  # the cap
+    assert not baseline.feasible
+    assert any(v.startswith("clearance: hat/crown_top vs head_link") for v in baseline.violations), baseline.violations
+    assert verdict.effort < 0.5 * baseline.effort  # 11.3 vs 46.0 N²m²s measured
 
 
 @pytest.mark.slow  # the same solves

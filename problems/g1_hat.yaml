@@ -1,14 +1,11 @@
-# NOT YET SOLVED END TO END (2026-12-22): the first lazy round builds in 14 s and converges,
-# but the mesh refinement's rounds grew the process to 16 GB and it was killed (out of memory)
-# after 44 min (docs/body-collision.md). Kept here, out of problems/, so that the shipped
-# problems' tests and `hatopt compare problems/*.yaml` do not run it.
-#
 # The second humanoid: Unitree G1 (example-robot-data's "g1", 1.3 m tall) puts a hat on its own
 # head with its left arm (7 joints) cut out of the full robot; every other joint and the
 # floating base stay at G1's reference pose. Units SI; angles in degrees.
 #
-# Frame: G1's world frame, z up, x forward, y to the robot's left. Joint, velocity and
-# torque limits are the URDF's.
+# Frame: G1's world frame, z up, x forward, y to the robot's left. Joint and torque limits are
+# the URDF's; its velocity limits (22-37 rad/s) are capped at 3 rad/s, a speed one puts a hat on
+# with (uncapped, the optimum whipped the arm at 37 rad/s between the coarse mesh's nodes and
+# re-integrated 12.5 rad/s apart; docs/body-collision.md).
 name: g1_hat
 description: >
   G1 lifts a small hat from beside its hip onto its own head in 3 s, without touching its own
@@ -24,6 +21,7 @@ robot:
   # the grasp: the rubber hand's own frame (the brim's edge in the hand, the brim along the
   # frame's x to the crown's axis)
   grasp: {position_m: [0.0, 0.0, 0.0], rpy_deg: [0, 0, 0]}
+  velocity_cap_rad_s: 3.0
 
 hat:
   brim: {radius_m: 0.12, thickness_m: 0.008}
@@ -45,9 +43,9 @@ duration_s: 3.0
 
 transcription:
   intervals: 60
-  torques: expressions
 
 solver:
-  max_iter: 500
+  max_iter: 1500                         # the first mesh's third lazy round took 435 iterations
 
+# One start: on this machine one start takes minutes (docs/body-collision.md).
 multistart: false
