@@ -311,15 +311,20 @@ def _cached_joint_ranges(collision: BodyCollision, pairs: list, step_rad: float,
                                                r["margin_m"]) for r in stored["ranges"]], list(stored["uncovered"])))
 
 
-def _cached_capsules_for(collision: BodyCollision, indices, *options) -> tuple[list[Capsule], float]:
-    """:func:`_capsules_for`, cached (:func:`_cached`) by the pieces (their enclosing points and
-    placements, moving or fixed), the options and the fitting code itself (this module,
-    ``capsules`` and ``meshes``): the fits cost ~17 s on Talos."""
+@functools.cache
+def _fitting_code() -> bytes:
+    """The source of the fitting code (this module, ``capsules`` and ``meshes``), read once."""
     from hatopt.body import capsules as capsules_module, meshes as meshes_module
 
+    return b"".join(Path(m.__file__).read_bytes() for m in (capsules_module, meshes_module)) + Path(__file__).read_bytes()
+
+
+def _cached_capsules_for(collision: BodyCollision, indices, *options) -> tuple[list[Capsule], float]:
+    """:func:`_capsules_for`, cached (:func:`_cached`) by the pieces (their enclosing points and
+    placements, moving or fixed), the options and the fitting code itself (:func:`_fitting_code`):
+    the fits cost ~17 s on Talos."""
     objects = collision.geometry.geometryObjects
-    key = [Path(m.__file__).read_bytes() for m in (capsules_module, meshes_module)] + [Path(__file__).read_bytes()]
-    key.append(list(options))
+    key = [_fitting_code(), list(options)]
     for i in indices:
         centres, radii, triangles = enclosing_points(objects[i].geometry)
         key += [np.ascontiguousarray(a, float).tobytes() for a in (centres, radii, objects[i].placement.homogeneous)]

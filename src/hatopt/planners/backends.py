@@ -334,7 +334,7 @@ _BASE_DERIVATIVES: OrderedDict = OrderedDict()
 MAX_CACHED_BASES = 2
 
 
-def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_rows=None) -> dict:
+def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_rows=None, oracle=None) -> dict:
     """Ipopt's ``jac_g`` and ``hess_lag`` for an NLP whose constraints from ``first_path_row`` on
     are path rows, each a function of one node's q only (clearance; ``Transcription``), and whose
     ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node; the
@@ -350,8 +350,9 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
     Hessian; only the build and the evaluations are cheaper.
 
     Returns nlpsol's options ``jac_g``, ``hess_lag`` and ``grad_f``, and ``problem``: the NLP
-    over MX symbols calling SX functions of f and of g (so that nlpsol does not analyse the SX
-    graph again, and evaluating f does not evaluate g)."""
+    over MX symbols calling an SX function of f and ``oracle`` (``compiled.nlp_function`` of the
+    NLP, built here if not given) for g, so that nlpsol does not analyse the SX graph again and
+    evaluating f does not evaluate g."""
     end = g.shape[0] if first_path_row is None else first_path_row
     node_span = (0, 0) if node_rows is None else (node_rows.first_row, node_rows.first_row + node_rows.rows)
     g_base = ca.vertcat(g[: node_span[0]], g[node_span[1] : end])
@@ -370,7 +371,8 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
         if len(_BASE_DERIVATIVES) > MAX_CACHED_BASES:
             _BASE_DERIVATIVES.popitem(last=False)
     X, P = ca.MX.sym("x", x.shape[0]), ca.MX.sym("p", p.shape[0])
-    f_value, g_value = ca.Function("f", [x, p], [f])(X, P), ca.Function("g", [x, p], [g])(X, P)
+    oracle = oracle or nlp_function({"x": x, "p": p, "f": f, "g": g})
+    f_value, g_value = ca.Function("f", [x, p], [f])(X, P), oracle(X, P)[1]
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
     jac_rows = jac_base(X, P)
     hessian = hess_base(X, P, LF, ca.vertcat(LG[: node_span[0]], LG[node_span[1] : end]))
@@ -411,6 +413,13 @@ def _compiled_record(parts: list) -> dict | None:
             **({"note": notes[0]} if notes else {})}
 
 
+def _exact_ipopt(backend: str, nlp_options: dict, compile: bool) -> bool:
+    """Whether the solver takes the split derivatives (:func:`_derivatives`): Ipopt, uncompiled,
+    with the exact Hessian."""
+    return backend == "ipopt" and not compile \
+        and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact"
+
+
 def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool, first_path_row: int | None = None,
                    node_rows=None, kernel_rows=None):
     """The solver of this NLP structure and these options, built once per process.
@@ -425,9 +434,7 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     """
     oracle = nlp_function(problem)
     nlp_key = library_key(backend, problem, nlp_options, oracle)
-    split = not compile and backend == "ipopt" \
-        and nlp_options.get("ipopt", {}).get("hessian_approximation", "exact") == "exact" \
-        and (first_path_row is not None or node_rows is not None)
+    split = _exact_ipopt(backend, nlp_options, compile) and (first_path_row is not None or node_rows is not None)
     key = nlp_key + json.dumps({"options": nlp_options, "compile": compile, "split": split,
                                 "nodes": None if node_rows is None else node_rows.first_row,
                                 "kernels": None if kernel_rows is None else kernel_rows.size}, sort_keys=True)
@@ -440,7 +447,7 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     compiled = None
     if split:
         derivatives = _derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows,
-                                   kernel_rows)
+                                   kernel_rows, oracle)
         split_problem = derivatives.pop("problem")
         solver = ca.nlpsol("hat_placement", backend, split_problem, {**options, **derivatives})
         compiled = _compiled_record([(node_rows, "inverse dynamics per node"),
@@ -493,11 +500,12 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     nlp_options = {"print_time": False, "record_time": True, **structure, **backend.nlp_options(max_iter, options)}
     problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
     with _option_errors(backend.name):
-        node_rows = nlp.inverse_dynamics_rows() if NODE_DERIVATIVES and backend.name == "ipopt" and not compile \
+        split = _exact_ipopt(backend.name, nlp_options, compile)
+        node_rows = nlp.inverse_dynamics_rows() if NODE_DERIVATIVES and split \
             and hasattr(nlp, "inverse_dynamics_rows") else None
         first_path_row = getattr(nlp, "first_path_row", None) if STRUCTURED else None
-        kernel_rows = nlp.kernel_rows() if ROW_KERNELS and first_path_row is not None and backend.name == "ipopt" \
-            and not compile and hasattr(nlp, "kernel_rows") else None
+        kernel_rows = nlp.kernel_rows() if ROW_KERNELS and split and first_path_row is not None \
+            and hasattr(nlp, "kernel_rows") else None
         solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile, first_path_row,
                                                    node_rows, kernel_rows)
     build_time = time.perf_counter() - t_build
