@@ -166,6 +166,27 @@ def test_variants_of_a_problem_share_one_solver_and_get_the_fresh_answer():
         assert np.array_equal(run.x, fresh.x)
 
 
+def test_a_kept_solver_serves_only_the_same_nlp_not_another_of_the_same_size():
+    """The kept solvers are found by sizes, options and instruction count first; two NLPs alike in
+    all of those but a constant are told apart by the exact hash, and each solves to its own optimum."""
+    solvers.forget_solvers()
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 1)
+    options = {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False}
+
+    def problem(c):
+        return {"x": x, "p": p, "f": ca.sumsqr(x - c), "g": x[0] + p}
+
+    first = solvers._cached_solver("ipopt", problem(1.0), options, False)[0]
+    other = solvers._cached_solver("ipopt", problem(2.0), options, False)[0]
+    kept = list(solvers._SOLVERS.values())
+    assert len(kept) == 2 and kept[0].cheap == kept[1].cheap  # only the exact key tells them apart
+    assert solvers._cached_solver("ipopt", problem(1.0), options, False)[0] is first
+    assert other is not first
+    for solver, c in ((first, 1.0), (other, 2.0)):
+        solution = solver(x0=[0, 0], p=[0.5], lbg=-10, ubg=10)
+        assert np.allclose(np.array(solution["x"]).ravel(), [c, c], atol=1e-7)
+
+
 def test_cli_backend_option_solves_with_fatrop(tmp_path):
     result = run_cli("solve", HAT, "--backend", "fatrop", "--no-plots", "--out", tmp_path)
     assert result.returncode == 0, result.stderr
@@ -216,3 +237,32 @@ def test_torques_as_variables_or_as_expressions_are_the_same_nlp(backend):
     assert _knot_gap(lifted.trajectory(a.x), substituted.trajectory(b.x)) < 1e-3  # rad, rad/s, N·m: solver tolerances
     n, nodes = 3, lifted.nodes
     assert lifted.variables().numel() - substituted.variables().numel() == n * (nodes if backend == "ipopt" else nodes + 12)
+
+
+def test_torque_limits_are_bounds_on_the_torque_variables_and_bind_as_the_rows_do():
+    """With torques as variables their limits at the nodes are the variables' bounds (no torque
+    rows); on the harder variant (6 / 4 / 1.5 N·m, the quintic needs 8.3) they bind, and the
+    optimum is the one the torque rows of the substituted form give."""
+    from benchmarks.bench import hard_variant
+
+    tau_max = np.array([6.0, 4.0, 1.5])
+    results = {}
+    for torques in ("variables", "expressions"):
+        problem = hard_variant(load_problem(HAT)).model_copy(update={
+            "transcription": Mesh(intervals=16, torques=torques), "refine": None, "multistart": None})
+        task = resolve(problem)
+        goal = precheck(task)
+        baseline = plan_baseline(task, goal, baseline_duration(task, goal)[0])
+        nlp = Transcription(task, make_scheme("hermite-simpson"), np.full(16, 1 / 16), baseline.trajectory)
+        solution = solve_nlp(nlp, "ipopt", 500, {})
+        assert solution.success, (torques, solution.status)
+        tau = nlp.trajectory(solution.x).sample(nlp.node_times(problem.duration_s))["tau"]
+        results[torques] = (nlp, solution, np.max(np.abs(tau), axis=0))
+    (lifted, a, peak_a), (substituted, b, peak_b) = results["variables"], results["expressions"]
+    names = [block.name for block in lifted.blocks]
+    assert "torque" not in names and "torque" in [block.name for block in substituted.blocks]
+    bounds = np.reshape(lifted.ubx, (-1, lifted.nodes), order="F")[9:12]
+    assert np.array_equal(bounds, np.repeat(tau_max[:, None], lifted.nodes, axis=1))
+    assert np.max(peak_a / tau_max) == pytest.approx(1.0, abs=1e-6)  # a torque limit binds
+    assert np.all(peak_a <= tau_max * (1 + 1e-7)) and np.all(peak_b <= tau_max * (1 + 1e-7))
+    assert a.objective == pytest.approx(b.objective, rel=1e-6)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import inspect
+import itertools
 import json
 import re
 import signal
@@ -36,9 +37,16 @@ from hatopt.planners.layouts import LAYOUTS
 # Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise:
 # no barrier option wins on every shipped problem (hat_3r_head sets mu_init in its file), and
 # MUMPS is several times faster than SPRAL here. Measured: docs/measurements.md.
+# Tolerances tight enough for the verifier's 1e-6 pose check; the adaptive barrier update
+# (its quality-function oracle): with the monotone one from mu_init 0.1 the barrier
+# fell to 1e-5.7 within six iterations on the harder 3R variant, and the iterates then crept along
+# the bounds with steps of 1-10 % (158 iterations at 200 intervals, 47 adaptive); it also starts a
+# warm start (a refined mesh, a re-solve) where it is instead of walking away from it. Measured
+# over the bench's problems: docs/measurements.md ("Ipopt options").
 DEFAULT_IPOPT_OPTIONS = {
     "tol": 1e-8,
     "constr_viol_tol": 1e-9,
+    "mu_strategy": "adaptive",
     "print_level": 0,
     "sb": "yes",
 }
@@ -317,15 +325,37 @@ NODE_DERIVATIVES = True
 # clearance rows that are kernels (the body's capsule pairs) differentiated by them (see row_kernels)
 ROW_KERNELS = True
 
-# solvers built in this process, by the key of their NLP and options (see solve_nlp)
+# solvers built in this process (see _cached_solver): entry number -> _Kept
 _SOLVERS: OrderedDict = OrderedDict()
 MAX_CACHED_SOLVERS = 8
-_PATH_ROW_SOLVERS: set = set()  # the keys of those with path rows (at most one kept)
+_PATH_ROW_SOLVERS: set = set()  # the entries of those with path rows (at most one kept)
+_ENTRIES = itertools.count()
+
+
+@dataclass
+class _Kept:
+    """A solver kept for reuse: its cheap key (sizes, options; equal for every NLP that might be
+    the same), its oracle, and its exact key (a hash of the serialised oracle), computed only when
+    another NLP with the same cheap key asks: serialising Talos's NLP with its body rows takes
+    2 s, and a lazy round's NLP is rarely asked for again."""
+
+    cheap: str
+    oracle: object
+    solver: object
+    counter: object
+    compiled: dict | None
+    exact: str | None = None
+
+    def exact_key(self, backend: str, problem: dict, nlp_options: dict) -> str:
+        if self.exact is None:
+            self.exact = library_key(backend, problem, nlp_options, self.oracle)
+        return self.exact
 
 
 def forget_solvers() -> None:
     """Drop the solvers kept by this process (the next solve builds, or loads, its own)."""
     _SOLVERS.clear()
+    _PATH_ROW_SOLVERS.clear()
     _BASE_DERIVATIVES.clear()
 
 
@@ -427,21 +457,27 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     The NLP's problem data are parameters (see ``Transcription``), so variants of a problem
     (another goal, duration or weighting: a sweep, mesh refinement excepted) share one solver
     and skip building the derivatives, the bulk of the build (0.4 s for the hat problem at 50
-    intervals, 5 s for the 7-joint arm); the key (a hash of the serialised NLP) costs 0.15-0.25 s.
-    Measured at 400 intervals: a second solve builds in 0.37 s instead of 3.75 s, and the
-    iteration callback every solver carries costs nothing measurable. Returns (solver,
-    iteration counter, compiled record).
+    intervals, 5 s for the 7-joint arm). Two NLPs are the same when their serialised oracles hash
+    alike; that hash (0.15-0.25 s for the hat problem, 2 s for Talos with its body rows) is taken
+    only when a kept solver has the same sizes, options and instruction count (``_Kept``), or
+    when compiled code needs it for its file name. Returns (solver, iteration counter, compiled
+    record).
     """
     oracle = nlp_function(problem)
-    nlp_key = library_key(backend, problem, nlp_options, oracle)
     split = _exact_ipopt(backend, nlp_options, compile) and (first_path_row is not None or node_rows is not None)
-    key = nlp_key + json.dumps({"options": nlp_options, "compile": compile, "split": split,
-                                "nodes": None if node_rows is None else node_rows.first_row,
-                                "kernels": None if kernel_rows is None else kernel_rows.size}, sort_keys=True)
-    if key in _SOLVERS:
-        _SOLVERS.move_to_end(key)
-        solver, counter, compiled = _SOLVERS[key]
-        return solver, counter, (None if compiled is None else {**compiled, "compiled_now": False})
+    cheap = json.dumps({"backend": backend, "options": nlp_options, "compile": compile, "split": split,
+                        "nodes": None if node_rows is None else node_rows.first_row,
+                        "kernels": None if kernel_rows is None else kernel_rows.size,
+                        "sizes": [problem["x"].numel(), problem["g"].shape[0], problem["p"].numel()],
+                        "instructions": oracle.n_instructions()}, sort_keys=True, default=str)
+    exact = library_key(backend, problem, nlp_options, oracle) if compile else None
+    for entry, kept in reversed(_SOLVERS.items()):
+        if kept.cheap != cheap:
+            continue
+        exact = exact or library_key(backend, problem, nlp_options, oracle)
+        if kept.exact_key(backend, problem, nlp_options) == exact:
+            _SOLVERS.move_to_end(entry)
+            return kept.solver, kept.counter, (None if kept.compiled is None else {**kept.compiled, "compiled_now": False})
     counter = _IterationCounter(problem["x"].numel(), problem["g"].shape[0], problem["p"].numel())
     options = {**nlp_options, "iteration_callback": counter}
     compiled = None
@@ -453,15 +489,16 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
         compiled = _compiled_record([(node_rows, "inverse dynamics per node"),
                                      (kernel_rows, "the body's capsule pairs per kind")])
     elif compile:
-        solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=nlp_key)
+        solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=exact)
     else:
         solver = ca.nlpsol("hat_placement", backend, problem, options)
+    entry = next(_ENTRIES)
     if first_path_row is not None:  # a lazy round's solver is rarely asked for again: keep only the last (memory)
         for old in [k for k in _SOLVERS if k in _PATH_ROW_SOLVERS]:
             del _SOLVERS[old]
         _PATH_ROW_SOLVERS.clear()
-        _PATH_ROW_SOLVERS.add(key)
-    _SOLVERS[key] = (solver, counter, compiled)
+        _PATH_ROW_SOLVERS.add(entry)
+    _SOLVERS[entry] = _Kept(cheap, oracle, solver, counter, compiled, exact)
     if len(_SOLVERS) > MAX_CACHED_SOLVERS:
         _SOLVERS.popitem(last=False)
     return solver, counter, compiled

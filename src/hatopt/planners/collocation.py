@@ -3,24 +3,22 @@
 Transcription (:class:`Transcription`): a scheme from ``schemes`` (Hermite–Simpson by
 default, trapezoidal, Radau) on a mesh of N intervals whose lengths are fractions of the
 duration T (uniform unless ``refine`` split some; T itself a variable when the duration is
-free). The decision variables are q, v and a at every node (knots and the scheme's interior
-points), in one of two layouts of the same NLP (see :class:`Transcription`). The torques are *expressions*,
-tau = RNEA(q, v, a), of the CasADi model of ``symbolic`` mapped over all nodes: inverse
-dynamics is O(n) and needs no mass-matrix inverse. For Hermite–Simpson the collocation
-conditions per interval are
+free). The decision variables are q, v, a and the torques tau at every node (knots and the
+scheme's interior points), in one of two layouts of the same NLP (see :class:`Transcription`),
+tied by inverse dynamics, tau - RNEA(q, v, a) = 0 at every node, with the CasADi model of
+``symbolic`` (O(n), no mass-matrix inverse); ``transcription.torques: expressions``
+substitutes tau = RNEA(q, v, a) instead. For Hermite–Simpson the collocation conditions per
+interval are
 
     q_m = (q_k + q_k+1) / 2 + h/8 (v_k - v_k+1)       v_m = (v_k + v_k+1) / 2 + h/8 (a_k - a_k+1)
     q_k+1 - q_k = h/6 (v_k + 4 v_m + v_k+1)           v_k+1 - v_k = h/6 (a_k + 4 a_m + a_k+1)
 
-Limits are hard: joint positions and velocities as variable bounds, torques as constraints
-on the RNEA expressions, at every node and between the nodes (the Bernstein coefficients of
-each interpolant, see ``_limit_blocks``). The start state is fixed; at the end the arm is at
+Limits are hard: at the nodes, joint positions, velocities and (as variables) torques as
+variable bounds (substituted torques: rows), and between the nodes the Bernstein coefficients
+of each interpolant (see ``_limit_blocks``). The start state is fixed; at the end the arm is at
 rest (v = a = 0) with the gripper at the goal pose (planar: position and, with 3 joints or
 more, the angle; in 3-D: position and rotation).
 Obstacle clearance, when the problem has a scene, is a path constraint at every node.
-
-Torques stay expressions rather than extra variables: as fast on the 3R arm with a quarter
-fewer variables, and a better optimum on the 7-joint arm (measured: docs/measurements.md).
 
 The objective is the weighted sum of the named terms the file asks for, integrated exactly
 on the plan's own polynomials (effort ∫Στ², power ∫Σ(τv)², jerk ∫Σ(da/dt)², time T), each
@@ -49,6 +47,10 @@ from hatopt.planners.row_kernels import KernelRows
 from hatopt.planners.schemes import Scheme, bernstein_from_monomial, local_polynomials, local_slices, make_scheme
 from hatopt.task import Task
 from hatopt.trajectory import PolynomialTrajectory, Trajectory
+
+# With torques as variables, their limits at the nodes are the variables' bounds (no rows, no
+# slacks in Ipopt's KKT system) rather than one inequality row per joint and node
+TORQUE_BOUNDS = True
 
 @dataclass(frozen=True)
 class PathConstraint:
@@ -304,6 +306,8 @@ class Transcription:
             start = self.polys["a"][0]
             self.blocks.append(_Block("acceleration continuity", start[:, 1:] - a[0][:, 1:], np.zeros(self.n),
                                       np.zeros(self.n), "rad/s²", "interval", np.arange(1, self.N)))
+        if self.torque_variables and TORQUE_BOUNDS:
+            return  # the torques are variables: their limits are bounds (``_bounds``)
         dynamic_nodes = self.dynamic_nodes()
         tau_max = np.asarray(self.model.effortLimit, float)
         self.blocks.append(_Block("torque", self.tau[:, dynamic_nodes], -tau_max, tau_max, "N·m", "node",
@@ -400,7 +404,11 @@ class Transcription:
         ubx = np.empty((self.per_node, self.nodes))
         lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
         lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
-        lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf  # accelerations; torques are bounded by the torque rows
+        lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf  # accelerations (and torques: below, or the torque rows)
+        if self.torque_variables and TORQUE_BOUNDS:
+            tau_max = np.asarray(model.effortLimit, float)[:, None]
+            nodes = self.dynamic_nodes()
+            lbx[3 * n :, nodes], ubx[3 * n :, nodes] = -tau_max, tau_max
         lbx[:n, 0] = ubx[:n, 0] = self.task.q_start
         lbx[n : 2 * n, 0] = ubx[n : 2 * n, 0] = 0.0  # start at rest
         lbx[n : 3 * n, -1] = ubx[n : 3 * n, -1] = 0.0  # end at rest: v = a = 0
@@ -616,15 +624,6 @@ def _product(a: list, b: list) -> list:
     return out
 
 
-def adaptive_barrier(task: Task) -> Task:
-    """The task with Ipopt's adaptive barrier strategy, unless the file chose one."""
-    solver = task.problem.solver
-    if solver.backend != "ipopt" or "mu_strategy" in solver.ipopt:
-        return task
-    ipopt = {**solver.ipopt, "mu_strategy": "adaptive"}
-    return task.with_problem(task.problem.model_copy(update={"solver": solver.model_copy(update={"ipopt": ipopt})}))
-
-
 # Ipopt's options for a lazy round after the first (planners.lazy): it starts from the previous
 # round's optimum and multipliers (the new rows' multipliers zero) with a small barrier, instead
 # of from mu_init 0.1, which walks away from that point and back (measured: docs/body-collision.md)
@@ -688,9 +687,9 @@ def transcribe_and_solve(
         if previous is not None and backend.name == "ipopt" and lazy and LAZY_WARM_START:
             multipliers = carried_multipliers(*previous, nlp)
             round_options = {**LAZY_WARM_START, **options}  # the file's own options win
-        elif previous is not None:  # lazy limits alone: the small barrier stopped short of the optimum
-            # on the harder 3R variant (0.9 % above it, tests/test_lazy_limits.py); the adaptive one does not
-            round_options = getattr(adaptive_barrier(task).problem.solver, backend.name)
+        # lazy limits alone: each re-solve starts from the defaults (the adaptive barrier); the small
+        # barrier of LAZY_WARM_START stopped short of the optimum on the harder 3R variant (0.9 %
+        # above it, tests/test_lazy_limits.py)
         sol = solve_nlp(nlp, backend, solver.max_iter, round_options, on_iteration, solver.compile, multipliers)
         spent["build"] += sol.build_time_s
         spent["solve"] += sol.solve_time_s

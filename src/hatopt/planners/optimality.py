@@ -9,7 +9,7 @@ resolve) moves when re-solved. Agreement within ``TOLERANCE`` (0.5 %) in the pri
 
 from __future__ import annotations
 
-from hatopt.planners.collocation import CollocationResult, PathConstraint, adaptive_barrier, transcribe_and_solve
+from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
 
 TOLERANCE = 5e-3
@@ -20,14 +20,12 @@ def optimality_check(task: Task, result: CollocationResult, path_constraint: Pat
     """Re-solve ``task`` on twice ``result``'s intervals (uniform) with Radau 3, same scales, and
     compare the stated objective (fixed duration) or the duration (free).
 
-    The re-solve starts next to its optimum, so it takes Ipopt's adaptive barrier as mesh
-    refinement's later rounds do (``collocation.adaptive_barrier``, unless the file chose a
-    strategy): on talos_hat the monotone one, from mu_init 0.1, walks away from the plan and
-    did not come back within the file's 500 iterations; the adaptive one converged in 147, within
+    The re-solve starts next to its optimum, which Ipopt's adaptive barrier (the default) takes
+    as it is: on talos_hat the monotone one, from mu_init 0.1, walked away from the plan and did
+    not come back within the file's 500 iterations; the adaptive one converged in 147, within
     0.07 % of the plan's objective (docs/body-collision.md)."""
     intervals = 2 * (len(result.trajectory.knots) - 1)
     mesh = task.problem.transcription.model_copy(update={**SCHEME, "intervals": intervals})  # the file's other choices
-    task = adaptive_barrier(task)
     problem = task.problem.model_copy(update={"transcription": mesh, "refine": None, "multistart": None})
     check = transcribe_and_solve(task.with_problem(problem), result.trajectory, path_constraint=path_constraint,
                                  scales=result.scales)

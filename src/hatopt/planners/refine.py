@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hatopt.planners.collocation import CollocationResult, PathConstraint, adaptive_barrier, transcribe_and_solve
+from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
 from hatopt.trajectory import Trajectory
 from hatopt.checks.verify import replay_step, worst_interval_gaps
@@ -46,16 +46,14 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
     fractions = np.full(n, 1.0 / n)
     history = []
     guess, scales = warm_start, (first.scales if first is not None else None)
-    later_rounds = adaptive_barrier(task)
     for round_ in range(max_rounds + 1):
-        # later rounds start next to their optimum: Ipopt's adaptive barrier update takes that
-        # start as it is (the monotone one begins at mu_init 0.1 and wanders off it; on
-        # hat_3r_head 13 iterations instead of 939 for the first refined mesh, docs/objective.md)
-        round_task = task if round_ == 0 else later_rounds
+        # later rounds start next to their optimum, which Ipopt's adaptive barrier update (the
+        # default) takes as it is; the monotone one begins at mu_init 0.1 and wanders off it (on
+        # hat_3r_head 939 iterations instead of 13 for the first refined mesh, docs/objective.md)
         if round_ == 0 and first is not None:
             result = first
         else:
-            result = transcribe_and_solve(round_task, guess, on_iteration, fractions, path_constraint, scales)
+            result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
         estimate = worst_interval_gaps(model, result.trajectory,
                                        replay_step(result.trajectory.duration, task.problem.verify))
