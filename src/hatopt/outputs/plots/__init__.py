@@ -9,9 +9,9 @@ Units in every figure: metres, degrees on the joint plot, rad/s, N·m, seconds.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
+from hatopt.forked import run_jobs
 from hatopt.outputs.figure_names import solution_figures
 from hatopt.outputs.files import atomic_path
 from hatopt.outputs.plots.pareto import plot_pareto
@@ -24,6 +24,8 @@ from hatopt.outputs.plots.workspace import _plot_workspace, plot_workspace
 __all__ = ["animate", "plot_joints", "plot_pareto", "plot_path_3d", "plot_snapshots", "plot_solution",
            "plot_torques", "plot_workspace", "plt", "solution_figures"]
 
+# the figures in the order they are handed to the workers, the dearest first (the rest after)
+FIGURE_COST = {name: rank for rank, name in enumerate(("animation.gif", "snapshots.png", "workspace.png"))}
 GIF_FRAMES_3D = 20  # render_gif of a 3-D arm: ~0.6 s a frame for Talos on this machine
 HTML_TRIANGLES_3D = 40_000  # Talos's page: 2.4 MB instead of 5.4 MB at full resolution (docs/rendering.md)
 
@@ -84,11 +86,9 @@ def plot_solution(task, folder: Path, trajectories: dict, ik_solutions, gif: boo
                   "path3d.png": lambda p: plot_path_3d(problem, model, p, trajectories),
                   "snapshots.png": snapshots_3d, "animation.gif": gif_3d}
     makers["animation.html"] = html
-    files = []
-    for name in solution_figures(task.planar, gif):
-        if on_figure is not None:
-            on_figure(name)
-        started = time.perf_counter()
-        files.append(makers[name](folder / name))
-        timings[name] = time.perf_counter() - started
-    return files
+    names = solution_figures(task.planar, gif)
+    robot_scene()  # before the workers fork (hatopt.forked): each starts with it
+    longest_first = sorted(names, key=lambda name: FIGURE_COST.get(name, len(FIGURE_COST)))
+    drawn = run_jobs({name: (lambda name=name: makers[name](folder / name)) for name in longest_first}, on_figure)
+    timings.update({name: seconds for name, (_, seconds) in drawn.items()})
+    return [drawn[name][0] for name in names]
