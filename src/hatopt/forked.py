@@ -4,7 +4,9 @@ A forked worker starts with everything the parent has built (the model, the plan
 already imported, Talos's decimated meshes), so a job needs no arguments and nothing is pickled
 but its result. On one core, where fork is not available (macOS's default is spawn, Windows has
 none), off the main thread (a Dask worker's thread), or with ``HATOPT_WORKERS=1``, the jobs run
-one after the other in this process, as before. Measured on ``problems/tutorial_bare_arm.yaml``
+one after the other in this process, as before. A job must not run a solver: Ipopt's MUMPS
+uses OpenMP, whose thread pool does not survive a fork (the multi-start's workers are spawned
+for that reason); figures and checks (matplotlib, Pinocchio, coal, NumPy) do not. Measured on ``problems/tutorial_bare_arm.yaml``
 (2 cores): the figures take 3.3 s instead of 6.4 s (docs/measurements.md, "Figures side by side").
 """
 

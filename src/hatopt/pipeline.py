@@ -19,6 +19,7 @@ from pathlib import Path
 from hatopt.checks import verify as _checks
 from hatopt.checks.geometry import clearance_function
 from hatopt.checks.verify import SolverOutcome, Verdict
+from hatopt.forked import run_jobs
 from hatopt.planners.backends import BACKENDS
 from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
@@ -179,8 +180,7 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     else:
         result = chosen
 
-    baseline_verdict = verify(task, baseline.trajectory) if judge_baseline else None
-    verdict = verify(task, result.trajectory, solver_outcome(result))
+    baseline_verdict, verdict = _verify_both(task, baseline.trajectory if judge_baseline else None, result)
     if task.free_time:
         extra["minimum_time"] = minimum_time_summary(result, shortest_quintic)
     # what the optimum is made of: each term's value (own units), weight, scale and share
@@ -191,6 +191,17 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
         stage("checking the optimum on twice the mesh with Radau 3")
         extra["optimality_check"] = optimality_check(task, result, constraint)
     return Plans(task, baseline, result, baseline_verdict, verdict, extra, timings)
+
+
+def _verify_both(task: Task, baseline, result: CollocationResult) -> tuple[Verdict | None, Verdict]:
+    """The verdicts of the baseline (None: not judged) and of the optimum; for an arm in 3-D side
+    by side in forked workers (``hatopt.forked``: coal on the meshes at 1 kHz is most of it, 4-5 s
+    a plan on Talos); for a planar arm, whose checks take a fraction of a second, here."""
+    jobs = {"optimum": lambda: verify(task, result.trajectory, solver_outcome(result))}
+    if baseline is not None:
+        jobs["baseline"] = lambda: verify(task, baseline)
+    verdicts = run_jobs(jobs) if not task.planar else {name: (job(), 0.0) for name, job in jobs.items()}
+    return (verdicts["baseline"][0] if baseline is not None else None), verdicts["optimum"][0]
 
 
 def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, constraint, on_iteration,
