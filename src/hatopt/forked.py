@@ -1,19 +1,22 @@
-"""Independent jobs of one process (the figures of a solution) run side by side in forked workers.
+"""Independent jobs of one process (the figures of a solution, the checks of two plans) run side
+by side in forked workers.
 
 A forked worker starts with everything the parent has built (the model, the plans, matplotlib
 already imported, Talos's decimated meshes), so a job needs no arguments and nothing is pickled
-but its result. On one core, where fork is not available (macOS's default is spawn, Windows has
-none), off the main thread (a Dask worker's thread), or with ``HATOPT_WORKERS=1``, the jobs run
-one after the other in this process, as before. A job must not run a solver: Ipopt's MUMPS
-uses OpenMP, whose thread pool does not survive a fork (the multi-start's workers are spawned
-for that reason); figures and checks (matplotlib, Pinocchio, coal, NumPy) do not. Measured on ``problems/tutorial_bare_arm.yaml``
-(2 cores): the figures take 3.3 s instead of 6.4 s (docs/measurements.md, "Figures side by side").
+but its result. On one core, off Linux (macOS can fork but its system libraries are not safe to
+use after it; Windows cannot), off the main thread (a Dask worker's thread), or with
+``HATOPT_WORKERS=1``, the jobs run one after the other in this process, as before. A job must not
+run a solver: Ipopt's MUMPS uses OpenMP, whose thread pool does not survive a fork (the
+multi-start's workers are spawned for that reason); figures and checks (matplotlib, Pinocchio,
+coal, NumPy) do not. Measured on 2 cores: ``hatopt solve problems/tutorial_bare_arm.yaml`` 5.3 s
+end to end instead of 7.1 s (docs/measurements.md, "Figures and checks side by side").
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -31,7 +34,7 @@ def worker_count(jobs: int) -> int:
         cores = os.cpu_count() or 1
     wanted = os.environ.get("HATOPT_WORKERS", "").strip()
     count = int(wanted) if wanted.isdigit() and int(wanted) > 0 else cores
-    forkable = "fork" in multiprocessing.get_all_start_methods() and threading.current_thread() is threading.main_thread()
+    forkable = sys.platform.startswith("linux") and threading.current_thread() is threading.main_thread()
     return max(1, min(count, jobs)) if forkable else 1
 
 
