@@ -68,5 +68,3 @@ objective:
 
 solver:
   max_iter: 500
-  ipopt:
-    mu_init: 1.0e-3                      # start the barrier small (on the older, hat-above-the-head problem: 159 instead of 235 iterations)

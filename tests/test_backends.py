@@ -266,3 +266,18 @@ def test_torque_limits_are_bounds_on_the_torque_variables_and_bind_as_the_rows_d
     assert np.max(peak_a / tau_max) == pytest.approx(1.0, abs=1e-6)  # a torque limit binds
     assert np.all(peak_a <= tau_max * (1 + 1e-7)) and np.all(peak_b <= tau_max * (1 + 1e-7))
     assert a.objective == pytest.approx(b.objective, rel=1e-6)
+
+
+def test_a_failed_solve_reports_torques_beyond_their_bounds():
+    """The torque variables' limits are bounds: a point that breaks one is named like a row's
+    violation, joint by joint, and a point within them is not."""
+    nlp = _nlp(False, intervals=4)
+    x = np.clip(np.asarray(nlp.initial_guess(), float), nlp.lbx, nlp.ubx)
+    g = np.zeros(nlp.constraints()[0].shape[0])
+    assert not [m for m in nlp.violations(g, 1e-6, x) if m.startswith("torque joint")]
+    marked = np.zeros((nlp.per_node, nlp.nodes))
+    marked[3 * nlp.n + 1, 2] = 1.0  # joint 2's torque at node 3
+    where = nlp.arrange(marked, 0.0, 0.0) > 0.5
+    x[where] = nlp.ubx[where] + 0.5
+    broken = [m for m in nlp.violations(g, 1e-6, x) if m.startswith("torque joint")]
+    assert broken == ["torque joint 2 beyond its limit at some nodes by up to 0.5 N·m"]

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextvars
+import multiprocessing
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -51,3 +55,72 @@ def test_worker_count_follows_the_setting_and_the_jobs(monkeypatch):
     assert forked.worker_count(3) in (3, 1)  # 1 only where fork is unavailable
     monkeypatch.setenv("HATOPT_WORKERS", "not a number")
     assert 1 <= forked.worker_count(4) <= 4
+
+
+class _TwoPartError(Exception):
+    """An exception pickle cannot rebuild (its constructor takes two arguments, it passes one up)."""
+
+    def __init__(self, folder, source):
+        super().__init__(f"{folder} holds the results of {source}")
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_jobs_see_none_of_the_callers_context_and_are_announced_here(monkeypatch, workers):
+    monkeypatch.setenv("HATOPT_WORKERS", workers)
+    progress = contextvars.ContextVar("progress", default=None)
+    progress.set("the caller's")
+    announced = []
+    seen = forked.run_jobs({"a": lambda: progress.get(), "b": lambda: progress.get()}, announced.append)
+    assert [value for value, _ in seen.values()] == [None, None] and announced == ["a", "b"]
+    assert progress.get() == "the caller's"
+
+
+@pytest.mark.skipif(forked.worker_count(2) < 2, reason="one usable core: the jobs run in this process")
+def test_an_error_pickle_cannot_carry_still_comes_back_in_words_and_no_worker_is_left():
+    def fail():
+        raise _TwoPartError("results/hat_3r", "problems/other.yaml")
+
+    with pytest.raises(RuntimeError, match="figure.png: .*_TwoPartError: results/hat_3r holds the results of"):
+        forked.run_jobs({"figure.png": fail, "other": lambda: 1})
+    assert not multiprocessing.active_children()
+
+
+def _count_in_a_daemon(_):
+    return forked.worker_count(4)
+
+
+def test_a_daemonic_process_runs_its_jobs_itself():
+    with multiprocessing.get_context("fork").Pool(1) as pool:  # its workers are daemonic
+        assert pool.map(_count_in_a_daemon, [0]) == [1]
+
+
+@pytest.mark.skipif(forked.worker_count(2) < 2, reason="one usable core: the jobs run in this process")
+def test_workers_die_with_a_killed_parent(tmp_path):
+    """A parent killed outright (SIGKILL: no handler runs) takes its workers with it; otherwise
+    they live on, holding its stdout open (a caller reading it to the end waits for ever)."""
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import os, time\n"
+        "from hatopt import forked\n"
+        "def job():\n"
+        "    print(os.getpid(), flush=True)\n"
+        "    time.sleep(60)\n"
+        "forked.run_jobs({'a': job, 'b': job})\n")
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                              env={**os.environ, "HATOPT_WORKERS": "2"})
+    workers = [int(parent.stdout.readline()) for _ in range(2)]
+    parent.kill()
+    parent.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers)
+    assert parent.stdout.read() == ""  # end of file: nobody holds the pipe any more
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().split(")")[-1].split()[0] != "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return False

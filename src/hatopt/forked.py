@@ -14,11 +14,17 @@ end to end instead of 7.1 s (docs/measurements.md, "Figures and checks side by s
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import ctypes
 import multiprocessing
 import os
+import pickle
+import signal
 import sys
 import threading
 import time
+import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Callable
 
@@ -27,61 +33,101 @@ _JOBS: dict = {}  # name -> job, read by the forked workers (set before they for
 
 def worker_count(jobs: int) -> int:
     """How many workers to fork for ``jobs`` jobs: $HATOPT_WORKERS, else the usable cores (at most
-    ``jobs``); 1 means no worker (this process runs them)."""
+    ``jobs``); 1 means no worker (this process runs them): off Linux, off the main thread, or in a
+    daemonic process (a multiprocessing pool's worker, which may not have children)."""
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
     wanted = os.environ.get("HATOPT_WORKERS", "").strip()
     count = int(wanted) if wanted.isdigit() and int(wanted) > 0 else cores
-    forkable = sys.platform.startswith("linux") and threading.current_thread() is threading.main_thread()
+    forkable = (sys.platform.startswith("linux") and threading.current_thread() is threading.main_thread()
+                and not multiprocessing.current_process().daemon)
     return max(1, min(count, jobs)) if forkable else 1
 
 
-def _run(name: str):
-    """In a worker: the job ``name`` of :data:`_JOBS`, timed."""
-    return _run_here(_JOBS[name])
-
-
-def _run_here(job):
+def _timed(job):
+    """``(job(), seconds)``, run in an empty context, here or in a worker alike: the parent's
+    progress callbacks (``pipeline.stages``) are announced by the parent, never by a job (a worker
+    printing through its copy of a live console could wait for ever on a lock held at the fork)."""
     started = time.perf_counter()
-    return job(), time.perf_counter() - started
+    return contextvars.Context().run(job), time.perf_counter() - started
 
 
-def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], None] | None = None
-             ) -> dict[str, tuple[object, float]]:
+_PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when the thread that forked it ends
+
+
+def _worker_start(parent: int) -> None:
+    """In each worker: it dies with the parent (killed, say by SIGKILL, the parent cannot stop its
+    workers, and they would live on holding its stdout and its half-written folder: the kernel
+    sends them SIGKILL); Ctrl-C is the parent's to handle (it stops the workers); SIGTERM ends a
+    worker as it would any process, not through the parent's handler."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run(name: str):
+    """In a worker: the job ``name`` of :data:`_JOBS`, :func:`_timed`. ``(True, (result, seconds))``,
+    or ``(False, error)``: the job's exception, or a RuntimeError with its words where it would not
+    survive pickling (an exception whose constructor takes other arguments)."""
+    try:
+        return True, _timed(_JOBS[name])
+    except Exception as error:
+        try:
+            pickle.loads(pickle.dumps(error))
+            return False, error
+        except Exception:
+            text = "".join(traceback.format_exception_only(type(error), error)).strip()
+            return False, RuntimeError(f"{name}: {text}")
+
+
+def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], None] | None = None,
+             parallel: bool = True) -> dict[str, tuple[object, float]]:
     """``{name: (result, seconds)}`` of every job (called with no arguments), in ``jobs``' order
-    of submission (put the longest first). ``on_start(name)`` is told as each job is handed out. A
-    job's exception is raised here, after the running ones finish; the others are not started."""
-    count = worker_count(len(jobs))
+    of submission (put the longest first). ``on_start(name)`` is told, in this process, as each job
+    is handed out. A job's exception is raised here, after the running ones finish; the others are
+    not started. An interruption here (Ctrl-C, SIGTERM) stops the workers at once. ``parallel``
+    false: one after the other here, whatever the machine."""
+    count = worker_count(len(jobs)) if parallel else 1
     if count == 1:
         results = {}
         for name in jobs:
             if on_start is not None:
                 on_start(name)
-            results[name] = _run_here(jobs[name])
+            results[name] = _timed(jobs[name])
         return results
     _JOBS.clear()
     _JOBS.update(jobs)
     results, pending = {}, list(jobs)
+    pool = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("fork"), initializer=_worker_start,
+                               initargs=(os.getpid(),))
     try:
-        with ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("fork")) as pool:
-            running = {}
-            while pending or running:
-                while pending and len(running) < count:
-                    name = pending.pop(0)
-                    if on_start is not None:
-                        on_start(name)
-                    running[pool.submit(_run, name)] = name
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for future in done:
-                    name = running.pop(future)
-                    error = future.exception()
-                    if error is not None:
-                        pending.clear()
-                        wait(running)
-                        raise error
-                    results[name] = future.result()
+        running = {}
+        while pending or running:
+            while pending and len(running) < count:
+                name = pending.pop(0)
+                if on_start is not None:
+                    on_start(name)
+                running[pool.submit(_run, name)] = name
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                name = running.pop(future)
+                ok, value = future.result()
+                if not ok:
+                    pending.clear()
+                    wait(running)
+                    raise value
+                results[name] = value
+    except BaseException:
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
     finally:
         _JOBS.clear()
+    pool.shutdown(wait=True)
     return {name: results[name] for name in jobs}

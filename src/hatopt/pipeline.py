@@ -63,12 +63,6 @@ def stage(text: str) -> None:
         callback(text)
 
 
-def verify(task: Task, trajectory, solver: SolverOutcome | None = None) -> Verdict:
-    """:func:`hatopt.checks.verify.verify`, announced as a stage ("verifying the baseline plan")."""
-    stage(f"verifying the {getattr(trajectory, 'planner', 'new')} plan")
-    return _checks.verify(task, trajectory, solver)
-
-
 @dataclass
 class Outcome:
     """What :func:`solve_problem` did: the report, where it went, the files, the run's timings."""
@@ -196,11 +190,17 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
 def _verify_both(task: Task, baseline, result: CollocationResult) -> tuple[Verdict | None, Verdict]:
     """The verdicts of the baseline (None: not judged) and of the optimum; for an arm in 3-D side
     by side in forked workers (``hatopt.forked``: coal on the meshes at 1 kHz is most of it, 4-5 s
-    a plan on Talos); for a planar arm, whose checks take a fraction of a second, here."""
-    jobs = {"optimum": lambda: verify(task, result.trajectory, solver_outcome(result))}
+    a plan on Talos); for a planar arm, whose checks take a fraction of a second, here. Each
+    verification is announced as a stage from this process."""
+    plans = {"optimum": (result.trajectory, solver_outcome(result))}
     if baseline is not None:
-        jobs["baseline"] = lambda: verify(task, baseline)
-    verdicts = run_jobs(jobs) if not task.planar else {name: (job(), 0.0) for name, job in jobs.items()}
+        plans = {"baseline": (baseline, None), **plans}
+
+    def announce(name: str) -> None:
+        stage(f"verifying the {getattr(plans[name][0], 'planner', 'new')} plan")
+
+    jobs = {name: (lambda plan=plan: _checks.verify(task, *plan)) for name, plan in plans.items()}
+    verdicts = run_jobs(jobs, announce, parallel=not task.planar)
     return (verdicts["baseline"][0] if baseline is not None else None), verdicts["optimum"][0]
 
 

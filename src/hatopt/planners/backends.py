@@ -34,15 +34,13 @@ import numpy as np
 from hatopt.planners.compiled import compiled_nlpsol, library_key, nlp_function
 from hatopt.planners.layouts import LAYOUTS
 
-# Tolerances tight enough for the verifier's 1e-6 pose check; Ipopt's own defaults otherwise:
-# no barrier option wins on every shipped problem (hat_3r_head sets mu_init in its file), and
-# MUMPS is several times faster than SPRAL here. Measured: docs/measurements.md.
 # Tolerances tight enough for the verifier's 1e-6 pose check; the adaptive barrier update
 # (its quality-function oracle): with the monotone one from mu_init 0.1 the barrier
 # fell to 1e-5.7 within six iterations on the harder 3R variant, and the iterates then crept along
 # the bounds with steps of 1-10 % (158 iterations at 200 intervals, 47 adaptive); it also starts a
-# warm start (a refined mesh, a re-solve) where it is instead of walking away from it. Measured
-# over the bench's problems: docs/measurements.md ("Ipopt options").
+# warm start (a refined mesh, a re-solve) where it is instead of walking away from it (mu_init,
+# which only the monotone update reads, is then unused). MUMPS, several times faster than SPRAL
+# here. Measured over the bench's problems: docs/measurements.md ("Ipopt options").
 DEFAULT_IPOPT_OPTIONS = {
     "tol": 1e-8,
     "constr_viol_tol": 1e-9,

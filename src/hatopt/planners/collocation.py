@@ -286,7 +286,7 @@ class Transcription:
         return np.concatenate([np.ravel(value, order="F") for value in self.P_value.values()])
 
     def arrange(self, nodes: np.ndarray, duration: float, copies: float | None = None) -> np.ndarray:
-        """A numeric (3n x nodes) array (and a duration when it is free) as the variable vector."""
+        """A numeric (per_node x nodes) array (and a duration when it is free) as the variable vector."""
         return self.layout.arrange(self, nodes, duration, copies)
 
     def block(self, *args) -> _Block:
@@ -561,8 +561,24 @@ class Transcription:
             raise ValueError("the stage structure exists for the stagewise layout only")
         return self.layout.stage_form(self)
 
-    def violations(self, g_value: np.ndarray, tol: float) -> list[str]:
-        """Constraints violated at a point, grouped by name, row and node/interval span."""
+    def violations(self, g_value: np.ndarray, tol: float, x: np.ndarray | None = None) -> list[str]:
+        """Constraints violated at a point, grouped by name, row and node/interval span; with the
+        point ``x``, also its torque variables beyond their bounds (the limits of torques as
+        variables are bounds, not rows; a solver that failed may leave them broken)."""
+        messages = self._constraint_violations(g_value, tol)
+        if x is not None and self.torque_variables:
+            x = np.asarray(x, float).ravel()
+            excess = np.maximum(x - np.asarray(self.ubx, float), np.asarray(self.lbx, float) - x)
+            for j in range(self.n):
+                marked = np.zeros((self.per_node, self.nodes))
+                marked[3 * self.n + j] = 1.0
+                joint = self.arrange(marked, 0.0, 0.0) > 0.5  # joint j's torque variables, in solver order
+                worst = excess[joint].max(initial=0.0)
+                if worst > tol:
+                    messages.append(f"torque joint {j + 1} beyond its limit at some nodes by up to {worst:.3g} N·m")
+        return messages
+
+    def _constraint_violations(self, g_value: np.ndarray, tol: float) -> list[str]:
         messages, offset = [], 0
         for block in self.blocks:
             rows, cols = block.expr.shape
@@ -625,8 +641,10 @@ def _product(a: list, b: list) -> list:
 
 
 # Ipopt's options for a lazy round after the first (planners.lazy): it starts from the previous
-# round's optimum and multipliers (the new rows' multipliers zero) with a small barrier, instead
-# of from mu_init 0.1, which walks away from that point and back (measured: docs/body-collision.md)
+# round's optimum and multipliers (the new rows' multipliers zero), pushed off its bounds as
+# little as may be. mu_init is read only by the monotone barrier update (a file's choice): with it
+# from 0.1 that walked away from the point and back (measured: docs/body-collision.md); the
+# adaptive update, the default, chooses its own barrier from the point.
 LAZY_WARM_START = {
     "warm_start_init_point": "yes",
     "mu_init": 1e-6,
@@ -712,7 +730,7 @@ def transcribe_and_solve(
             (warm_start, scales), previous = first, None
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
-    violations = [] if sol.success else nlp.violations(sol.g, 1e-6)
+    violations = [] if sol.success else nlp.violations(sol.g, 1e-6, sol.x)
     return CollocationResult(
         trajectory=trajectory,
         solution=sol,

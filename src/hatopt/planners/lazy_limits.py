@@ -5,7 +5,8 @@ Bernstein coefficients do (``Transcription._limit_blocks``). Those rows, 4 per j
 interval for Hermite–Simpson, are most of the NLP's inequality rows; measured on the harder
 3R variant at 200 intervals (`docs/reference-transcription.md`) they made each Ipopt
 iteration 1.9x dearer and took the iterations from 73 to 169. At the nodes the limits are
-always imposed (bounds on q and v, torque rows), as in any transcription.
+always imposed (bounds on q, v and the torque variables; torque rows when substituted), as in
+any transcription.
 
 Here the NLP carries the between-node rows only on the intervals where the warm start comes
 within ``ACTIVATION`` (a share of the bound) of a limit, and their neighbours; after the solve

@@ -9,6 +9,7 @@ Units in every figure: metres, degrees on the joint plot, rad/s, N·m, seconds.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from hatopt.forked import run_jobs
@@ -37,7 +38,8 @@ def plot_solution(task, folder: Path, trajectories: dict, ik_solutions, gif: boo
     path3d.png and the robot's meshes along both plans, snapshots.png (a strip of poses) and
     animation.gif; for every arm animation.html (both plans, self-contained; ``notes``: a line per
     plan under its controls). ``on_figure(name)`` is called before each figure; ``timings`` gets
-    the seconds each took."""
+    the seconds each took (and ``robot_scene``: making the robot's drawable scene, once, before
+    the figures are handed to the workers of ``hatopt.forked``)."""
     problem, model = task.problem, task.model
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -87,7 +89,9 @@ def plot_solution(task, folder: Path, trajectories: dict, ik_solutions, gif: boo
                   "snapshots.png": snapshots_3d, "animation.gif": gif_3d}
     makers["animation.html"] = html
     names = solution_figures(task.planar, gif)
+    started = time.perf_counter()
     robot_scene()  # before the workers fork (hatopt.forked): each starts with it
+    timings["robot_scene"] = time.perf_counter() - started  # the meshes, loaded and decimated once for all
     longest_first = sorted(names, key=lambda name: FIGURE_COST.get(name, len(FIGURE_COST)))
     drawn = run_jobs({name: (lambda name=name: makers[name](folder / name)) for name in longest_first}, on_figure)
     timings.update({name: seconds for name, (_, seconds) in drawn.items()})
