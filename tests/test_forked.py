@@ -7,6 +7,7 @@ import multiprocessing
 import os
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -57,11 +58,13 @@ def test_worker_count_follows_the_setting_and_the_jobs(monkeypatch):
     assert 1 <= forked.worker_count(4) <= 4
 
 
-class _TwoPartError(Exception):
-    """An exception pickle cannot rebuild (its constructor takes two arguments, it passes one up)."""
+class _UnpicklableError(Exception):
+    """An exception pickle cannot carry (it holds a lock), however the process pickles exceptions
+    (distributed, loaded by the sweep tests, installs tblib's pickling, which rebuilds most)."""
 
     def __init__(self, folder, source):
         super().__init__(f"{folder} holds the results of {source}")
+        self.lock = threading.Lock()
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
@@ -78,9 +81,9 @@ def test_jobs_see_none_of_the_callers_context_and_are_announced_here(monkeypatch
 @pytest.mark.skipif(forked.worker_count(2) < 2, reason="one usable core: the jobs run in this process")
 def test_an_error_pickle_cannot_carry_still_comes_back_in_words_and_no_worker_is_left():
     def fail():
-        raise _TwoPartError("results/hat_3r", "problems/other.yaml")
+        raise _UnpicklableError("results/hat_3r", "problems/other.yaml")
 
-    with pytest.raises(RuntimeError, match="figure.png: .*_TwoPartError: results/hat_3r holds the results of"):
+    with pytest.raises(RuntimeError, match="figure.png: .*_UnpicklableError: results/hat_3r holds the results of"):
         forked.run_jobs({"figure.png": fail, "other": lambda: 1})
     assert not multiprocessing.active_children()
 
@@ -103,12 +106,16 @@ def test_workers_die_with_a_killed_parent(tmp_path):
         "import os, time\n"
         "from hatopt import forked\n"
         "def job():\n"
-        "    print(os.getpid(), flush=True)\n"
+        "    os.write(1, f'{os.getpid()}\\n'.encode())  # one write: the two workers' lines never interleave\n"
         "    time.sleep(60)\n"
         "forked.run_jobs({'a': job, 'b': job})\n")
-    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
-                              env={**os.environ, "HATOPT_WORKERS": "2"})
-    workers = [int(parent.stdout.readline()) for _ in range(2)]
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env={**os.environ, "HATOPT_WORKERS": "2"})
+    lines = [parent.stdout.readline() for _ in range(2)]
+    if not all(line.strip().isdigit() for line in lines):
+        parent.kill()
+        pytest.fail(f"the workers did not start: {lines}, stderr: {parent.communicate()[1][-2000:]}")
+    workers = [int(line) for line in lines]
     parent.kill()
     parent.wait(timeout=10)
     deadline = time.monotonic() + 10
