@@ -281,3 +281,19 @@ def test_a_failed_solve_reports_torques_beyond_their_bounds():
     x[where] = nlp.ubx[where] + 0.5
     broken = [m for m in nlp.violations(g, 1e-6, x) if m.startswith("torque joint")]
     assert broken == ["torque joint 2 beyond its limit at some nodes by up to 0.5 N·m"]
+
+
+def test_a_failed_default_barrier_is_solved_again_with_the_monotone_one():
+    """Ipopt's adaptive update (the default) ending at the iteration cap gets a second solve with
+    the monotone one, from the same start; both attempts are counted and the solution says so.
+    A file that chose a strategy gets exactly the one it chose."""
+    nlp = _nlp(False, intervals=6)
+    retried = solve_nlp(nlp, "ipopt", 3, {})
+    assert not retried.success and retried.status == "Maximum_Iterations_Exceeded"
+    assert retried.stats["retried_monotone"] == {"status": "Maximum_Iterations_Exceeded", "iterations": 3}
+    assert retried.iterations == 6
+    chosen = solve_nlp(nlp, "ipopt", 3, {"mu_strategy": "adaptive"})
+    assert "retried_monotone" not in chosen.stats and chosen.iterations == 3
+    monotone = solve_nlp(nlp, "ipopt", 3, {"mu_strategy": "monotone"})
+    assert np.allclose(retried.x, monotone.x, atol=1e-12)  # the second attempt is the monotone solve
+    assert solve_nlp(nlp, "ipopt", 300, {}).stats.get("retried_monotone") is None  # a converged solve: once

@@ -522,13 +522,39 @@ def _option_errors(backend: str):
                                 f"(or not with this value); see its documentation for the names") from None
 
 
+# Ipopt's ends that the other barrier update may not share: when the default (adaptive) one ends
+# so, the same start is solved again with the monotone one (which the file did not rule out by
+# choosing a strategy). Measured: a minimum-time variant of hat_3r_min_time with 1.5x the motors
+# (tests/test_beyond.py) stopped at the 500-iteration cap in a refinement round with the
+# adaptive update alone.
+RETRY_MONOTONE = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Error_In_Step_Computation",
+                  "Maximum_CpuTime_Exceeded")
+
+
 def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iteration=None,
               compile: bool = False, multipliers: tuple | None = None) -> NlpSolution:
     """Solve a :class:`~hatopt.planners.collocation.Transcription` (built in the backend's layout),
     with its functions compiled to C and cached on disk when ``compile`` is set; ``multipliers``
     ``(lam_x0, lam_g0)``: initial multipliers (a warm start, with the options that tell the
-    solver to use them)."""
+    solver to use them). An Ipopt solve with the default barrier update that ends in
+    :data:`RETRY_MONOTONE` is solved again with the monotone one; the solution says so
+    (``stats["retried_monotone"]``: the first attempt's status and iterations, both counted)."""
     backend = BACKENDS[backend] if isinstance(backend, str) else backend
+    first = _solve_nlp_once(nlp, backend, max_iter, options, on_iteration, compile, multipliers)
+    if first.success or backend.name != "ipopt" or "mu_strategy" in options or first.status not in RETRY_MONOTONE:
+        return first
+    again = _solve_nlp_once(nlp, backend, max_iter, {**options, "mu_strategy": "monotone"}, on_iteration, compile,
+                            multipliers)
+    again.stats = {**again.stats, "retried_monotone": {"status": first.status, "iterations": first.iterations}}
+    again.iterations += first.iterations
+    again.solve_time_s += first.solve_time_s
+    again.build_time_s += first.build_time_s
+    return again
+
+
+def _solve_nlp_once(nlp, backend: Backend, max_iter: int, options: dict, on_iteration=None,
+                    compile: bool = False, multipliers: tuple | None = None) -> NlpSolution:
+    """One solve of :func:`solve_nlp`."""
     t_build = time.perf_counter()
     x = nlp.variables()
     g, lbg, ubg, to_blocks, structure = backend.layout.solver_constraints(nlp)
