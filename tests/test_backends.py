@@ -150,15 +150,17 @@ def test_a_different_mesh_gets_a_different_library_but_not_a_different_goal():
     assert _key(moved) == _key(_nlp(False, 3))  # problem data are parameters, not code
 
 
-def test_variants_of_a_problem_share_one_solver_and_get_the_fresh_answer():
-    """A sweep: after the first variant the derivatives are not built again, and every variant
-    gets exactly what a fresh solver gives it."""
+def test_variants_of_a_problem_share_one_solver_and_get_the_fresh_answer(monkeypatch):
+    """A sweep: after the first variant no solver (and none of its derivatives) is built again,
+    and every variant gets exactly what a fresh solver gives it."""
     variants = [dict(goal=(0.0, 0.5), duration=2.0), dict(goal=(0.05, 0.45), duration=2.5),
                 dict(goal=(-0.05, 0.5), duration=1.8)]
     solvers.forget_solvers()
+    built, nlpsol = [], solvers.ca.nlpsol
+    monkeypatch.setattr(solvers.ca, "nlpsol", lambda *args, **kw: built.append(args[0]) or nlpsol(*args, **kw))
     shared = [solve_nlp(_nlp(False, 20, **v), "ipopt", 300, {}) for v in variants]
-    assert len(solvers._SOLVERS) == 1
-    assert max(r.build_time_s for r in shared[1:]) < 0.5 * shared[0].build_time_s
+    monkeypatch.setattr(solvers.ca, "nlpsol", nlpsol)
+    assert len(solvers._SOLVERS) == 1 and len(built) == 1
     for variant, run in zip(variants, shared):
         solvers.forget_solvers()
         fresh = solve_nlp(_nlp(False, 20, **variant), "ipopt", 300, {})
