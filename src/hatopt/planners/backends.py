@@ -344,9 +344,9 @@ class _Kept:
     compiled: dict | None
     exact: str | None = None
 
-    def exact_key(self, backend: str, problem: dict, nlp_options: dict) -> str:
+    def exact_key(self, backend: str, nlp_options: dict) -> str:
         if self.exact is None:
-            self.exact = library_key(backend, problem, nlp_options, self.oracle)
+            self.exact = library_key(backend, {}, nlp_options, self.oracle)  # the oracle is the NLP
         return self.exact
 
 
@@ -467,13 +467,13 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
                         "nodes": None if node_rows is None else node_rows.first_row,
                         "kernels": None if kernel_rows is None else kernel_rows.size,
                         "sizes": [problem["x"].numel(), problem["g"].shape[0], problem["p"].numel()],
-                        "instructions": oracle.n_instructions()}, sort_keys=True, default=str)
+                        "instructions": oracle.n_instructions()}, sort_keys=True)
     exact = library_key(backend, problem, nlp_options, oracle) if compile else None
     for entry, kept in reversed(_SOLVERS.items()):
         if kept.cheap != cheap:
             continue
         exact = exact or library_key(backend, problem, nlp_options, oracle)
-        if kept.exact_key(backend, problem, nlp_options) == exact:
+        if kept.exact_key(backend, nlp_options) == exact:
             _SOLVERS.move_to_end(entry)
             return kept.solver, kept.counter, (None if kept.compiled is None else {**kept.compiled, "compiled_now": False})
     counter = _IterationCounter(problem["x"].numel(), problem["g"].shape[0], problem["p"].numel())

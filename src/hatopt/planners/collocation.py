@@ -230,6 +230,7 @@ class Transcription:
         self._declare_parameters()
         self.torque_variables = task.problem.transcription.torques == "variables"
         self.per_node = (4 if self.torque_variables else 3) * n  # rows of W: q, v, a[, tau]
+        self.torque_bounds = self.torque_variables and TORQUE_BOUNDS  # their limits as bounds, not rows
         layout.declare(self)
         self.H = ca.repmat(ca.DM(self.fractions).T, n, 1) * ca.repmat(self.T_row, n, 1)  # one column each
         local = layout.local_values(self)
@@ -306,7 +307,7 @@ class Transcription:
             start = self.polys["a"][0]
             self.blocks.append(_Block("acceleration continuity", start[:, 1:] - a[0][:, 1:], np.zeros(self.n),
                                       np.zeros(self.n), "rad/s²", "interval", np.arange(1, self.N)))
-        if self.torque_variables and TORQUE_BOUNDS:
+        if self.torque_bounds:
             return  # the torques are variables: their limits are bounds (``_bounds``)
         dynamic_nodes = self.dynamic_nodes()
         tau_max = np.asarray(self.model.effortLimit, float)
@@ -405,7 +406,7 @@ class Transcription:
         lbx[:n], ubx[:n] = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
         lbx[n : 2 * n], ubx[n : 2 * n] = -v_max[:, None], v_max[:, None]
         lbx[2 * n :], ubx[2 * n :] = -np.inf, np.inf  # accelerations (and torques: below, or the torque rows)
-        if self.torque_variables and TORQUE_BOUNDS:
+        if self.torque_bounds:
             tau_max = np.asarray(model.effortLimit, float)[:, None]
             nodes = self.dynamic_nodes()
             lbx[3 * n :, nodes], ubx[3 * n :, nodes] = -tau_max, tau_max
@@ -566,7 +567,7 @@ class Transcription:
         point ``x``, also its torque variables beyond their bounds (the limits of torques as
         variables are bounds, not rows; a solver that failed may leave them broken)."""
         messages = self._constraint_violations(g_value, tol)
-        if x is not None and self.torque_variables:
+        if x is not None and self.torque_bounds:
             x = np.asarray(x, float).ravel()
             excess = np.maximum(x - np.asarray(self.ubx, float), np.asarray(self.lbx, float) - x)
             for j in range(self.n):
