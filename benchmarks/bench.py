@@ -53,7 +53,7 @@ import platform
 import subprocess
 import sys
 
-from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, time_split
+from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, function_eval_keys, time_split
 import tempfile
 import time
 from pathlib import Path
@@ -307,7 +307,9 @@ def solve_case(name: str, problem, repeats: int, progress, path: str = PLAIN_PAT
                                           if s["t_wall_total"] > 0),
         "function_eval_parts_s": {k: summary(s["parts"].get(k, 0.0) for s in split) for k in keys},
         "function_eval_calls": {k: int(np.median([s["calls"].get(k, 0) for s in split])) for k in keys},
-        "function_eval_keys_missing": [f"t_wall_{k}" for k in FUNCTION_EVAL_KEYS if k not in keys],
+        "function_eval_keys_missing": [f"t_wall_{k}" for k in (FUNCTION_EVAL_KEYS if path == REFERENCE_PATH
+                                                               else function_eval_keys(problem.solver.backend))
+                                       if k not in keys],
         "objective": summary(r["objective"] for r in runs),
         "optimum": summary(r["optimum"] for r in runs),
         "build_time_kept_solver_s": kept["build_time_s"],

@@ -299,3 +299,24 @@ def test_a_failed_default_barrier_is_solved_again_with_the_monotone_one():
     monotone = solve_nlp(nlp, "ipopt", 3, {"mu_strategy": "monotone"})
     assert np.allclose(retried.x, monotone.x, atol=1e-12)  # the second attempt is the monotone solve
     assert solve_nlp(nlp, "ipopt", 300, {}).stats.get("retried_monotone") is None  # a converged solve: once
+
+
+def test_the_solver_builds_no_parameter_gradient_and_keeps_its_multipliers(monkeypatch):
+    """nlpsol is told not to build nlp_grad (reverse-mode AD of the whole NLP, for the parameters'
+    multipliers, which nothing reads: most of a planar solver's set-up); the solution and Ipopt's
+    multipliers are those of a solver built with CasADi's defaults."""
+    nlp = _nlp(False, intervals=10)
+    solvers.forget_solvers()
+    ours = solve_nlp(nlp, "ipopt", 300, {})
+    solver = list(solvers._SOLVERS.values())[-1].solver
+    assert not solver.has_function("nlp_grad")
+    solvers.forget_solvers()
+    monkeypatch.setattr(solvers, "NLPSOL_OPTIONS", {})
+    default = solve_nlp(nlp, "ipopt", 300, {})
+    assert list(solvers._SOLVERS.values())[-1].solver.has_function("nlp_grad")
+    solvers.forget_solvers()
+    assert ours.success and default.success and ours.iterations == default.iterations
+    assert np.array_equal(ours.x, default.x)
+    assert np.abs(default.lam_g).max() > 1e-3  # multipliers there to compare
+    np.testing.assert_allclose(ours.lam_g, default.lam_g, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ours.lam_x, default.lam_x, rtol=0, atol=1e-12)

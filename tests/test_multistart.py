@@ -72,13 +72,22 @@ def test_a_named_branch_is_honoured(branch_optima):
     assert [row["start"] for row in plans.extra["multistart"]["starts"]] == ["quintic to elbow-down"]
 
 
-def test_parallel_starts_give_the_serial_results():
+@pytest.mark.parametrize("workers", ["forked", "spawned"])
+def test_parallel_starts_give_the_serial_results(workers, monkeypatch):
+    """Forked workers (after this process has run Ipopt: its OpenBLAS threads re-created in them)
+    and spawned ones (where a process cannot fork) give the serial optima, and say when each ends."""
     task = resolve(two_optima("best", multistart={"perturbed": 1, "workers": 2}))
     goal = precheck(task)
     starts = multistart.warm_starts(task, goal)
     first = pipeline.transcribe_and_solve(task, multistart.start_trajectory(task, starts[0], 1.5))
     serial = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=False)
-    parallel = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True)
+    if workers == "spawned":
+        monkeypatch.setattr(multistart, "forkable", lambda: False)
+        monkeypatch.setattr(multistart, "worker_count", lambda *args: 1)
+    ended = []
+    parallel = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True,
+                                       on_done=ended.append)
+    assert sorted(ended) == sorted(o.start.label for o in serial)
     assert [o.start.label for o in parallel] == [o.start.label for o in serial]
     for a, b in zip(serial, parallel):
         assert a.converged and b.converged
@@ -124,3 +133,20 @@ def test_a_sweep_worker_solves_its_starts_itself(monkeypatch):
     assert multistart.pool_size(4, 3) == min(3, multiprocessing.cpu_count())
     monkeypatch.setattr(multistart.multiprocessing, "current_process", lambda: SimpleNamespace(daemon=True))
     assert multistart.pool_size(4, 3) == 1
+
+
+def test_a_forked_start_that_raises_is_one_failed_start(monkeypatch):
+    task = resolve(two_optima("best", multistart={"perturbed": 1, "workers": 2}))
+    starts = multistart.warm_starts(task, precheck(task))
+    first = pipeline.transcribe_and_solve(task, multistart.start_trajectory(task, starts[0], 1.5))
+    solve_one = multistart._solve_one
+
+    def failing(task, start, *args):
+        if start is starts[1]:
+            raise RuntimeError("the solver broke")
+        return solve_one(task, start, *args)
+
+    monkeypatch.setattr(multistart, "_solve_one", failing)
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True)
+    assert outcomes[0].result is None and outcomes[0].summary()["status"] == "failed: RuntimeError: the solver broke"
+    assert outcomes[1].converged

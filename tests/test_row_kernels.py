@@ -133,3 +133,48 @@ def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
         hess, hess_ref = (np.array(d["hess_lag"](xv, pv, lf, lg).full()) for d in (ours, symbolic))
         assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
         assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
+
+
+def test_planar_scene_rows_are_kernels_with_the_symbolic_derivatives():
+    """hat_3r on 6 intervals, a third of its clearance and descent rows imposed at random: every
+    imposed path row is a per-row kernel (``row_kernels.per_row_kernels``), and Ipopt's jac_g and
+    hess_lag with them equal those differentiated symbolically."""
+    from hatopt.checks.diagnose import precheck
+    from hatopt.pipeline import baseline_duration, path_constraint
+    from hatopt.planners.backends import _derivatives
+    from hatopt.planners.baseline import plan_baseline
+    from hatopt.planners.collocation import Transcription
+    from hatopt.planners.schemes import make_scheme
+    from hatopt.problem import Discretisation as Mesh, load_problem
+    from hatopt.task import resolve
+
+    from conftest import ROOT
+
+    problem = load_problem(ROOT / "problems" / "hat_3r.yaml").model_copy(update={
+        "transcription": Mesh(intervals=6, method="hermite-simpson"), "refine": None, "multistart": None})
+    task = resolve(problem)
+    goal = precheck(task)
+    warm = plan_baseline(task, goal, baseline_duration(task, goal)[0]).trajectory
+    constraint = path_constraint(task)
+    assert constraint.kernels is not None and constraint.kernels.rows == len(constraint.names)
+    scheme, fractions = make_scheme("hermite-simpson"), np.full(6, 1 / 6)
+    allowed = constraint.allowed(Transcription(task, scheme, fractions, warm).node_times(1.0))
+    rng = np.random.default_rng(3)
+    constraint = replace(constraint, active=allowed & (rng.random(allowed.shape) < 0.33))
+    nlp = Transcription(task, scheme, fractions, warm, path_constraint=constraint)
+    kernels, nodes = nlp.kernel_rows(), nlp.inverse_dynamics_rows()
+    assert kernels is not None and kernels.size == int(constraint.active.sum()) > 50
+    assert not kernels.compile  # a few dozen operations each: interpreted
+    x, p = nlp.variables(), nlp.parameters()
+    g, _, _ = nlp.constraints()
+    ours = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, kernels)
+    symbolic = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, None)
+    for _ in range(2):
+        xv = nlp.initial_guess() + rng.normal(0, 0.1, x.shape[0])
+        pv, lf, lg = nlp.parameter_values(), rng.normal(), rng.normal(0, 1, g.shape[0])
+        jac, jac_ref = (np.array(d["jac_g"](xv, pv)[1].full()) for d in (ours, symbolic))
+        hess, hess_ref = (np.array(d["hess_lag"](xv, pv, lf, lg).full()) for d in (ours, symbolic))
+        rows = slice(nlp.first_path_row, None)
+        assert np.abs(jac_ref[rows]).max() > 0.1  # the path rows' derivatives are compared, not only zeros
+        assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
+        assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)

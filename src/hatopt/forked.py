@@ -5,11 +5,13 @@ A forked worker starts with everything the parent has built (the model, the plan
 already imported, Talos's decimated meshes), so a job needs no arguments and nothing is pickled
 but its result. On one core, off Linux (macOS can fork but its system libraries are not safe to
 use after it; Windows cannot), off the main thread (a Dask worker's thread), or with
-``HATOPT_WORKERS=1``, the jobs run one after the other in this process, as before. A job must not
-run a solver: Ipopt's MUMPS uses OpenMP, whose thread pool does not survive a fork (the
-multi-start's workers are spawned for that reason); figures and checks (matplotlib, Pinocchio,
-coal, NumPy) do not. Measured on 2 cores: ``hatopt solve problems/tutorial_bare_arm.yaml`` 5.3 s
-end to end instead of 7.1 s (docs/measurements.md, "Figures and checks side by side").
+``HATOPT_WORKERS=1``, the jobs run one after the other in this process, as before. Figures, checks
+(matplotlib, Pinocchio, coal, NumPy) and Ipopt solves (the multi-start's further starts) run in
+them: the casadi wheel's Ipopt factorises with MUMPS on its own OpenBLAS, built with pthreads,
+which re-creates its threads after a fork (only the Uno plugin links OpenMP, whose pool would
+not survive one); tests/test_multistart.py checks that forked starts give the serial optima.
+Measured on 2 cores: ``hatopt solve problems/tutorial_bare_arm.yaml`` 5.3 s end to end instead of
+7.1 s (docs/measurements.md, "Figures and checks side by side").
 """
 
 from __future__ import annotations
@@ -31,19 +33,23 @@ from typing import Callable
 _JOBS: dict = {}  # name -> job, read by the forked workers (set before they fork)
 
 
-def worker_count(jobs: int) -> int:
+def forkable() -> bool:
+    """Whether this process may fork workers: on Linux, on the main thread, not daemonic."""
+    return (sys.platform.startswith("linux") and threading.current_thread() is threading.main_thread()
+            and not multiprocessing.current_process().daemon)
+
+
+def worker_count(jobs: int, most: int | None = None) -> int:
     """How many workers to fork for ``jobs`` jobs: $HATOPT_WORKERS, else the usable cores (at most
-    ``jobs``); 1 means no worker (this process runs them): off Linux, off the main thread, or in a
-    daemonic process (a multiprocessing pool's worker, which may not have children)."""
+    ``jobs``, and ``most``); 1 means no worker (this process runs them): off Linux, off the main
+    thread, or in a daemonic process (a multiprocessing pool's worker, which may not have children)."""
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
     wanted = os.environ.get("HATOPT_WORKERS", "").strip()
     count = int(wanted) if wanted.isdigit() and int(wanted) > 0 else cores
-    forkable = (sys.platform.startswith("linux") and threading.current_thread() is threading.main_thread()
-                and not multiprocessing.current_process().daemon)
-    return max(1, min(count, jobs)) if forkable else 1
+    return max(1, min(count, jobs, most or jobs)) if forkable() else 1
 
 
 def _timed(job):
@@ -86,19 +92,23 @@ def _run(name: str):
 
 
 def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], None] | None = None,
-             parallel: bool = True) -> dict[str, tuple[object, float]]:
+             parallel: bool = True, workers: int | None = None,
+             on_done: Callable[[str], None] | None = None) -> dict[str, tuple[object, float]]:
     """``{name: (result, seconds)}`` of every job (called with no arguments), in ``jobs``' order
     of submission (put the longest first). ``on_start(name)`` is told, in this process, as each job
     is handed out. A job's exception is raised here, after the running ones finish; the others are
     not started. An interruption here (Ctrl-C, SIGTERM) stops the workers at once. ``parallel``
-    false: one after the other here, whatever the machine."""
-    count = worker_count(len(jobs)) if parallel else 1
+    false: one after the other here, whatever the machine; ``workers``: at most that many;
+    ``on_done(name)`` is told, in this process, as each job's result arrives."""
+    count = worker_count(len(jobs), workers) if parallel else 1
     if count == 1:
         results = {}
         for name in jobs:
             if on_start is not None:
                 on_start(name)
             results[name] = _timed(jobs[name])
+            if on_done is not None:
+                on_done(name)
         return results
     _JOBS.clear()
     _JOBS.update(jobs)
@@ -122,6 +132,8 @@ def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], No
                     wait(running)
                     raise value
                 results[name] = value
+                if on_done is not None:
+                    on_done(name)
     except BaseException:
         for process in list(getattr(pool, "_processes", {}).values()):
             process.terminate()

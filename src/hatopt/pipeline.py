@@ -13,13 +13,13 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from hatopt.checks import verify as _checks
 from hatopt.checks.geometry import clearance_function
 from hatopt.checks.verify import SolverOutcome, Verdict
-from hatopt.forked import run_jobs
+from hatopt.forked import forkable, run_jobs
 from hatopt.planners.backends import BACKENDS
 from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_duration
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
@@ -27,6 +27,7 @@ from hatopt.checks.active import active_limits
 from hatopt.planners.optimality import optimality_check
 from hatopt.planners.multistart import StartOutcome, best, placed, solve_starts, warm_starts
 from hatopt.planners.refine import solve_refined
+from hatopt.planners.row_kernels import per_row_kernels
 from hatopt.problem import Problem
 from hatopt.task import Task
 
@@ -90,8 +91,10 @@ def path_constraint(task: Task) -> PathConstraint | None:
         if task.place_on is not None:
             from hatopt.planners.descent import with_descent
 
-            return with_descent(task, function, names, CLEARANCE_GUARD_M)
-        return PathConstraint(function, names, CLEARANCE_GUARD_M)
+            constraint = with_descent(task, function, names, CLEARANCE_GUARD_M)
+        else:
+            constraint = PathConstraint(function, names, CLEARANCE_GUARD_M)
+        return replace(constraint, kernels=per_row_kernels(constraint.function))
     if task.body_proxies is not None and task.body_proxies.pairs:
         from hatopt.body.proxies import clearance_function as body_clearance_function, clearance_kernels
 
@@ -216,9 +219,11 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
     outcomes = [StartOutcome(starts[0], first, time.perf_counter() - began)]
     if len(starts) > 1:
         stage(f"solving from {len(starts) - 1} more warm starts")
-        parallel = first.solve_time_s > first.build_time_s + WORKER_STARTUP_S
+        # forked workers start at once; spawned ones (where this process cannot fork) pay
+        # WORKER_STARTUP_S to import and build again
+        parallel = forkable() or first.solve_time_s > first.build_time_s + WORKER_STARTUP_S
         outcomes += solve_starts(task, starts[1:], duration, constraint, first.scales,
-                                 on_start=lambda label: stage(f"warm start done: {label}"), parallel=parallel)
+                                 on_done=lambda label: stage(f"warm start done: {label}"), parallel=parallel)
     winner = best(outcomes) or outcomes[0]
     timings["multistart_wall_s"] = {o.start.label: round(o.wall_s, 3) for o in outcomes if o.result is not None}
     if task.problem.multistart is not None:

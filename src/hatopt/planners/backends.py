@@ -175,6 +175,13 @@ STATUS_WORDS = {word: text for backend in BACKENDS.values() for word, text in ba
 FUNCTION_EVAL_KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
 
 
+def function_eval_keys(backend: str) -> tuple[str, ...]:
+    """The :data:`FUNCTION_EVAL_KEYS` a ``backend``'s solver has (Ipopt's has no nlp_grad: see
+    :data:`NLPSOL_OPTIONS`)."""
+    skip = {"nlp_grad"} if backend == "ipopt" and NLPSOL_OPTIONS.get("no_nlp_grad") else set()
+    return tuple(k for k in FUNCTION_EVAL_KEYS if k not in skip)
+
+
 def time_split(stats: dict) -> dict:
     """Where a solve's wall time went: each NLP function's evaluations, and the rest (the solver
     with its linear algebra), from the solver's own ``stats()`` (``record_time`` is on)."""
@@ -322,6 +329,13 @@ STRUCTURED = True
 NODE_DERIVATIVES = True
 # clearance rows that are kernels (the body's capsule pairs) differentiated by them (see row_kernels)
 ROW_KERNELS = True
+
+# nlpsol builds "nlp_grad" (the Lagrangian's gradient in x and p, for the parameters'
+# multipliers lam_p, which hatopt never reads) by reverse-mode AD of the whole NLP at set-up:
+# 0.3-0.5 s of every hat_3r solver's 0.35-0.5 s set-up, eight solvers a run (measured 2026-12-22,
+# scripts in docs/measurements.md, "nlpsol's set-up"). Ipopt's own multipliers (lam_x, lam_g)
+# are unaffected. Ipopt only: Fatrop's interface calls nlp_grad after its solve.
+NLPSOL_OPTIONS = {"calc_lam_p": False, "no_nlp_grad": True}
 
 # solvers built in this process (see _cached_solver): entry number -> _Kept
 _SOLVERS: OrderedDict = OrderedDict()
@@ -558,7 +572,8 @@ def _solve_nlp_once(nlp, backend: Backend, max_iter: int, options: dict, on_iter
     t_build = time.perf_counter()
     x = nlp.variables()
     g, lbg, ubg, to_blocks, structure = backend.layout.solver_constraints(nlp)
-    nlp_options = {"print_time": False, "record_time": True, **structure, **backend.nlp_options(max_iter, options)}
+    nlp_options = {"print_time": False, "record_time": True, **(NLPSOL_OPTIONS if backend.name == "ipopt" else {}),
+                   **structure, **backend.nlp_options(max_iter, options)}
     problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
     with _option_errors(backend.name):
         split = _exact_ipopt(backend.name, nlp_options, compile)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from hatopt.forked import forkable, run_jobs, worker_count
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
 from hatopt.trajectory import QuinticTrajectory
@@ -167,24 +168,29 @@ def pool_size(wanted: int, starts: int) -> int:
 
 
 def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_constraint: PathConstraint | None,
-                 scales: dict, on_start=None, parallel: bool = True) -> list[StartOutcome]:
+                 scales: dict, on_done=None, parallel: bool = True) -> list[StartOutcome]:
     """Solve every start (the first is already solved by the caller and not in ``starts``) on
-    the file's mesh with ``scales``, in ``multistart.workers`` processes (in this one when
-    ``parallel`` is false), within the budget."""
+    the file's mesh with ``scales``, in up to ``multistart.workers`` processes (in this one when
+    ``parallel`` is false), within the budget: forked workers where ``hatopt.forked`` can fork
+    (they start with this process's models and solvers), else spawned ones, which resolve the
+    task again. ``on_done(label)`` is told as each start ends."""
     settings = task.problem.multistart
     deadline = time.monotonic() + settings.budget_s
-    workers = pool_size(settings.workers, len(starts)) if parallel else 1
     outcomes = [StartOutcome(s, None) for s in starts]
+    forks = worker_count(len(starts), pool_size(settings.workers, len(starts))) if parallel else 1
+    if forks > 1:
+        return _solve_forked(task, outcomes, duration, path_constraint, scales, deadline, on_done, forks)
+    workers = pool_size(settings.workers, len(starts)) if parallel and not forkable() else 1
     if workers == 1:
         for outcome in outcomes:
             if time.monotonic() > deadline:
-                outcome.note = f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
+                outcome.note = _skipped(settings)
                 continue
-            if on_start:
-                on_start(outcome.start.label)
             outcome.result, outcome.wall_s = _solve_one(task, outcome.start, duration, path_constraint, scales)
+            if on_done:
+                on_done(outcome.start.label)
         return outcomes
-    context = multiprocessing.get_context("spawn")  # CasADi and OpenMP are not fork-safe
+    context = multiprocessing.get_context("spawn")  # where this process cannot fork (hatopt.forked)
     with futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
         pending = {pool.submit(_solve_in_worker, task.problem, o.start, duration, scales): o for o in outcomes}
         try:
@@ -194,15 +200,41 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
                     outcome.result, outcome.wall_s = future.result()
                 except Exception as error:  # a start that crashes its worker is one failed start
                     outcome.note = f"failed: {type(error).__name__}: {error}"
-                if on_start:
-                    on_start(outcome.start.label)
+                if on_done:
+                    on_done(outcome.start.label)
         except futures.TimeoutError:
             for future, outcome in pending.items():
                 if not future.done():
                     future.cancel()
-                    outcome.note = f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
+                    outcome.note = _skipped(settings)
             for process in list(getattr(pool, "_processes", {}).values()):
                 process.terminate()  # a running solve past the budget is abandoned
+    return outcomes
+
+
+def _skipped(settings) -> str:
+    return f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
+
+
+def _solve_forked(task: Task, outcomes: list[StartOutcome], duration: float, path_constraint, scales: dict,
+                  deadline: float, on_done, workers: int) -> list[StartOutcome]:
+    """:func:`solve_starts` in ``workers`` forked workers (``hatopt.forked.run_jobs``): a start
+    not begun by the deadline is skipped, one whose solve raises is one failed start."""
+    settings = task.problem.multistart
+
+    def job(start: WarmStart):
+        if time.monotonic() > deadline:
+            return None, 0.0, _skipped(settings)
+        try:
+            return (*_solve_one(task, start, duration, path_constraint, scales), "")
+        except Exception as error:
+            return None, 0.0, f"failed: {type(error).__name__}: {error}"
+
+    jobs = {str(i): (lambda start=o.start: job(start)) for i, o in enumerate(outcomes)}
+    labels = {str(i): o.start.label for i, o in enumerate(outcomes)}
+    done = run_jobs(jobs, workers=workers, on_done=None if on_done is None else (lambda name: on_done(labels[name])))
+    for i, outcome in enumerate(outcomes):
+        outcome.result, outcome.wall_s, outcome.note = done[str(i)][0]
     return outcomes
 
 

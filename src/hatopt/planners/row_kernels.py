@@ -28,6 +28,7 @@ class RowKernels:
     functions: tuple  # SX Functions (q, p) -> a scalar
     kind: np.ndarray  # (K,) int
     params: np.ndarray  # (number of parameters, K)
+    compile: bool = True  # worth compiling (the body's capsule kinds); False: small, interpreted
 
     @property
     def rows(self) -> int:
@@ -51,7 +52,7 @@ def kernel_derivatives(kernels: RowKernels, compile: bool = True) -> tuple[list,
         hessian = ca.triu(ca.densify(ca.hessian(d, q)[0]))
         gradients.append(ca.Function(f"row_kernel_{i}_grad", [q, p], [d, ca.densify(ca.gradient(d, q))]))
         hessians.append(ca.Function(f"row_kernel_{i}_hess", [q, p, lam], [lam * hessian]))
-    record = {"library": None, "compiled_now": False, "note": "not compiled"}
+    record = {"library": None, "compiled_now": False}  # uncompiled by choice: no note
     if compile:
         library, record = cached_library(gradients + hessians, "rows")
         if library is not None:
@@ -59,6 +60,18 @@ def kernel_derivatives(kernels: RowKernels, compile: bool = True) -> tuple[list,
             hessians = [ca.external(f.name(), str(library)) for f in hessians]
     _DERIVATIVES[key] = (gradients, hessians, record)
     return gradients, hessians, record
+
+
+def per_row_kernels(function: ca.Function) -> RowKernels:
+    """Every row of ``function`` (an SX Function of one node's q) as its own kernel, without
+    parameters: a planar scene's few dozen clearance and descent rows, differentiated once per
+    process in q alone (3 numbers) instead of once per lazy round in the NLP's thousands of
+    variables (hat_3r: 1-1.3 s a round, eight rounds). Interpreted, not compiled: each is a few
+    dozen operations."""
+    q, p = ca.SX.sym("q", function.size1_in(0)), ca.SX.sym("p", 1)  # p: unused, the kernels' signature
+    rows = ca.vertsplit(function(q))
+    functions = tuple(ca.Function(f"path_row_{r}", [q, p], [row]) for r, row in enumerate(rows))
+    return RowKernels(functions, np.arange(len(rows)), np.zeros((1, len(rows))), compile=False)
 
 
 @dataclass
