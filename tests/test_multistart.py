@@ -150,3 +150,39 @@ def test_a_forked_start_that_raises_is_one_failed_start(monkeypatch):
     outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True)
     assert outcomes[0].result is None and outcomes[0].summary()["status"] == "failed: RuntimeError: the solver broke"
     assert outcomes[1].converged
+
+
+def test_starts_that_reach_one_optimum_keep_the_first_and_a_better_one_wins():
+    from types import SimpleNamespace
+
+    def outcome(label, objective):
+        result = SimpleNamespace(success=True, objective=objective)
+        return multistart.StartOutcome(multistart.WarmStart(label, np.zeros(2)), result)
+
+    same = [outcome("first", 0.46730198320167), outcome("second", 0.46730198319848)]  # 7e-12 apart
+    assert multistart.best(same).start.label == "first"
+    better = [outcome("first", 0.4673), outcome("second", 0.4600)]
+    assert multistart.best(better).start.label == "second"
+
+
+def test_perturbed_starts_onto_a_head_are_perturbed():
+    """With ``goal.place_on`` the warm start approaches from above (planners.approach); a perturbed
+    start keeps its bump on the way up (it used to be the unperturbed approach, bit for bit), ends
+    where the plain one does, at rest."""
+    from conftest import ROOT
+    from hatopt.problem import load_problem
+
+    task = resolve(load_problem(ROOT / "problems" / "hat_3r.yaml"))
+    starts = multistart.warm_starts(task, precheck(task))
+    plain, bumped = (multistart.start_trajectory(task, s, 2.0) for s in (starts[0], starts[1]))
+    assert starts[1].offset is not None
+    t = np.linspace(0.0, 2.0, 41)
+    a, b = plain.sample(t), bumped.sample(t)
+    split = plain.split
+    up = t < split
+    np.testing.assert_allclose(b["q"][~up], a["q"][~up], atol=1e-12)  # the descent is the same
+    bump = 64 * (t[up] / split) ** 3 * (1 - t[up] / split) ** 3
+    np.testing.assert_allclose(b["q"][up] - a["q"][up], bump[:, None] * starts[1].offset, atol=1e-12)
+    ends = bumped.sample(np.array([0.0, split, 2.0]))
+    np.testing.assert_allclose(ends["v"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ends["a"], 0.0, atol=1e-12)

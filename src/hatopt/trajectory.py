@@ -59,6 +59,22 @@ def quintic_blend(s: np.ndarray):
     )
 
 
+def add_bump(out: dict, t, duration: float, offset: np.ndarray, model: pin.Model, data) -> dict:
+    """``out`` (a sample at times ``t``) plus the bump 64 s³(1 − s)³ · offset, s = t / duration
+    (clipped to [0, 1]): zero change of position, velocity and acceleration at both ends, so a
+    rest-to-rest motion stays one; torques recomputed (``pin.rnea``). The multi-start's perturbed
+    warm starts (``planners.multistart``, ``planners.approach``)."""
+    s = np.clip(np.atleast_1d(np.asarray(t, float)) / duration, 0.0, 1.0)
+    bump = 64 * s**3 * (1 - s) ** 3
+    d1 = 64 * (3 * s**2 * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2)
+    d2 = 64 * (6 * s * (1 - s) ** 3 - 18 * s**2 * (1 - s) ** 2 + 6 * s**3 * (1 - s))
+    q = out["q"] + bump[:, None] * offset
+    v = out["v"] + (d1 / duration)[:, None] * offset
+    a = out["a"] + (d2 / duration**2)[:, None] * offset
+    tau = np.array([pin.rnea(model, data, qi, vi, ai) for qi, vi, ai in zip(q, v, a)])
+    return {**out, "q": q, "v": v, "a": a, "tau": tau}
+
+
 @dataclass
 class QuinticTrajectory(Trajectory):
     """Rest-to-rest quintic in joint space from ``q0`` to ``q1`` over ``duration`` seconds."""

@@ -6,7 +6,9 @@ caught between the crown's walls. For ``goal.place_on`` the optimiser starts ins
 quintics in joint space: to the resting pose lifted :data:`LIFT_ABOVE_DESCENT_M` beyond the descent
 (the same IK branch as the rest), over the motion's first part, then down onto the head over its
 last ``descent_time_fraction``, which is nearly a straight line for a few centimetres.
-It is only a warm start; the baseline planner stays the tutorial's method.
+A perturbed start of the multi-start (``planners.multistart``) keeps its bump on the way up
+(without it every perturbed start was this same trajectory: hat_3r's three starts one optimum,
+bit for bit). It is only a warm start; the baseline planner stays the tutorial's method.
 """
 
 from __future__ import annotations
@@ -17,14 +19,15 @@ import numpy as np
 import pinocchio as pin
 
 from hatopt.planners.ik import planar_ik
-from hatopt.trajectory import QuinticTrajectory, Trajectory
+from hatopt.trajectory import QuinticTrajectory, Trajectory, add_bump
 
 LIFT_ABOVE_DESCENT_M = 0.05
 
 
 @dataclass
 class ApproachTrajectory(Trajectory):
-    """Rest to rest from ``q0`` to ``q_above`` over ``split`` s, then to ``q1`` by ``total_time``."""
+    """Rest to rest from ``q0`` to ``q_above`` over ``split`` s (plus ``offset``'s bump,
+    ``trajectory.add_bump``, when given), then to ``q1`` by ``total_time``."""
 
     model: pin.Model
     q0: np.ndarray
@@ -32,6 +35,7 @@ class ApproachTrajectory(Trajectory):
     q1: np.ndarray
     total_time: float
     split: float
+    offset: np.ndarray | None = None
     planner: str = "approach"
 
     def __post_init__(self):
@@ -42,13 +46,16 @@ class ApproachTrajectory(Trajectory):
     def sample(self, t) -> dict[str, np.ndarray]:
         t = np.atleast_1d(np.asarray(t, float))
         up, down = self._up.sample(t), self._down.sample(t - self.split)
+        if self.offset is not None:
+            up = add_bump(up, t, self.split, self.offset, self.model, self._up._data)
         first = (t <= self.split)[:, None]
         return {k: np.where(first, up[k], down[k]) for k in up}
 
 
-def approach_warm_start(task, baseline: Trajectory) -> Trajectory:
+def approach_warm_start(task, baseline: Trajectory, offset: np.ndarray | None = None) -> Trajectory:
     """The warm start for ``task`` (``goal.place_on``): :class:`ApproachTrajectory` through the
-    lifted resting pose, or ``baseline`` itself when the lifted pose has no IK solution."""
+    lifted resting pose (with ``offset``'s bump on the way up), or ``baseline`` itself when the
+    lifted pose has no IK solution."""
     goal, rest = task.problem.goal, task.placement
     q1 = baseline.sample([baseline.duration])["q"][0]
     lift = goal.descent_m + LIFT_ABOVE_DESCENT_M
@@ -68,4 +75,4 @@ def approach_warm_start(task, baseline: Trajectory) -> Trajectory:
     q_above = min((s.q for s in solutions), key=lambda q: float(np.linalg.norm(q - q1)))
     duration = baseline.duration
     return ApproachTrajectory(task.model, task.q_start, q_above, q1, duration,
-                              duration * (1.0 - goal.descent_time_fraction))
+                              duration * (1.0 - goal.descent_time_fraction), offset)

@@ -24,12 +24,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from hatopt.forked import forkable, run_jobs, worker_count
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
-from hatopt.trajectory import QuinticTrajectory
+from hatopt.trajectory import QuinticTrajectory, add_bump
 
 PERTURBATION_OF_RANGE = 0.25  # |δ_i| ≤ this fraction of joint i's range (finite limits), else 1 rad
 
@@ -51,18 +50,7 @@ class BumpedQuintic(QuinticTrajectory):
         self.offset = np.asarray(offset, float)
 
     def sample(self, t):
-        out = super().sample(t)
-        T = self.total_time
-        s = np.clip(np.atleast_1d(np.asarray(t, float)) / T, 0.0, 1.0)
-        bump = 64 * s**3 * (1 - s) ** 3
-        d1 = 64 * (3 * s**2 * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2)
-        d2 = 64 * (6 * s * (1 - s) ** 3 - 18 * s**2 * (1 - s) ** 2 + 6 * s**3 * (1 - s))
-        out["q"] = out["q"] + bump[:, None] * self.offset
-        out["v"] = out["v"] + (d1 / T)[:, None] * self.offset
-        out["a"] = out["a"] + (d2 / T**2)[:, None] * self.offset
-        out["tau"] = np.array([pin.rnea(self.model, self._data, q, v, a)
-                               for q, v, a in zip(out["q"], out["v"], out["a"])])
-        return out
+        return add_bump(super().sample(t), t, self.total_time, self.offset, self.model, self._data)
 
 
 def warm_starts(task: Task, goal) -> list[WarmStart]:
@@ -89,12 +77,13 @@ def warm_starts(task: Task, goal) -> list[WarmStart]:
 
 def placed(task: Task, trajectory):
     """``trajectory`` as a warm start: when the hat goes on a head (``goal.place_on``) bent to
-    approach it from above (``planners.approach``), else as it is."""
+    approach it from above (``planners.approach``), keeping a perturbed start's bump on the way
+    up, else as it is."""
     if task.placement is None:
         return trajectory
     from hatopt.planners.approach import approach_warm_start
 
-    return approach_warm_start(task, trajectory)
+    return approach_warm_start(task, trajectory, getattr(trajectory, "offset", None))
 
 
 def start_trajectory(task: Task, start: WarmStart, duration: float):
@@ -238,7 +227,17 @@ def _solve_forked(task: Task, outcomes: list[StartOutcome], duration: float, pat
     return outcomes
 
 
+# a later start is chosen only when its objective is lower by more than this (relative): starts
+# that reach one optimum differ by ~1e-12 (the solver's tolerance), which must not pick the start
+TIE_REL = 1e-8
+
+
 def best(outcomes: list[StartOutcome]) -> StartOutcome | None:
-    """The converged start of least objective (ties: the earlier start), or None."""
-    converged = [o for o in outcomes if o.converged]
-    return min(converged, key=lambda o: float(o.result.objective)) if converged else None
+    """The converged start of least objective (ties within :data:`TIE_REL`: the earlier start),
+    or None."""
+    chosen = None
+    for outcome in (o for o in outcomes if o.converged):
+        value = float(outcome.result.objective)
+        if chosen is None or value < float(chosen.result.objective) - TIE_REL * max(1.0, abs(value)):
+            chosen = outcome
+    return chosen

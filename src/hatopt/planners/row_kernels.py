@@ -35,6 +35,7 @@ class RowKernels:
         return len(self.kind)
 
 
+COMPILE_PER_ROW = False
 _DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions by the kernels' serialised form
 
 
@@ -71,7 +72,7 @@ def per_row_kernels(function: ca.Function) -> RowKernels:
     q, p = ca.SX.sym("q", function.size1_in(0)), ca.SX.sym("p", 1)  # p: unused, the kernels' signature
     rows = ca.vertsplit(function(q))
     functions = tuple(ca.Function(f"path_row_{r}", [q, p], [row]) for r, row in enumerate(rows))
-    return RowKernels(functions, np.arange(len(rows)), np.zeros((1, len(rows))), compile=False)
+    return RowKernels(functions, np.arange(len(rows)), np.zeros((1, len(rows))), compile=COMPILE_PER_ROW)
 
 
 @dataclass
