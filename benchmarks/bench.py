@@ -26,7 +26,8 @@ Cases (each timed over ``repeats`` runs; the median and the spread are reported)
 * **hat_3r_min_time** (full mode): minimum-time placement, ``duration_s: free``, on its file's
   mesh, warm-started from the shortest feasible time-scaled quintic.
 * **cli**: ``python -m hatopt solve problems/tutorial_bare_arm.yaml --out TMP`` as a subprocess, cold
-  start, with plots (and once more with ``--no-plots`` to show what the plots cost).
+  start, with plots (and once more with ``--no-plots`` to show what the plots cost); full mode
+  also ``problems/hat_3r.yaml``, the README's main job.
 * **verify** of the N = 50 plan (Python RK4 over ``pin.aba``).
 
 Then least-squares fits on log-log over the hat cases, per path, give the exponents p of
@@ -438,8 +439,10 @@ def _cli_case(hat_file: Path, runs: int, plots: bool, progress) -> dict:
         if done.returncode != 0:
             tail = [line for line in done.stderr.strip().splitlines() if line.strip()]
             errors.append(tail[-1] if tail else f"exit code {done.returncode}")
-    return {"id": f"cli/solve{'' if plots else ' --no-plots'}", "kind": "cli", "plots": plots,
-            "command": " ".join(["python", "-m", "hatopt", "solve", str(HAT_FILE), "--out", "TMP"]
+    shown = Path("problems") / hat_file.name
+    return {"id": f"cli/{hat_file.stem}/solve{'' if plots else ' --no-plots'}", "kind": "cli", "plots": plots,
+            "problem": hat_file.stem,
+            "command": " ".join(["python", "-m", "hatopt", "solve", str(shown), "--out", "TMP"]
                                 + ([] if plots else ["--no-plots"])),
             "runs": runs, "returncodes": codes, "success": all(c == 0 for c in codes),
             "errors": sorted(set(errors)), "wall_time_s": summary(times)}
@@ -623,7 +626,10 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
             update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
         reference_cases.append(solve_case(talos.name, talos, repeats, progress, REFERENCE_PATH)[0])
     verify_case = _verify_case(*plan_n50, repeats, progress) if plan_n50 else None
-    cli_cases = [_cli_case(hat_file, cli_runs, plots, progress) for plots in (True, False)]
+    # the bare arm, and (full runs) the README's main job: the hat on the humanoid's head, with its
+    # three warm starts, lazy clearance rounds and mesh refinement
+    cli_files = [hat_file] + ([] if short else [hat_file.with_name("hat_3r.yaml")])
+    cli_cases = [_cli_case(f, cli_runs, plots, progress) for f in cli_files for plots in (True, False)]
 
     exponents = _exponents(hat_cases)
     cases = (hat_cases + compiled_cases + [arm] + arm_7dof + extra_cases + hard_cases + reference_cases
