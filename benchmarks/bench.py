@@ -429,7 +429,7 @@ def _cli_case(hat_file: Path, runs: int, plots: bool, progress) -> dict:
     times, codes, errors = [], [], []
     command = [sys.executable, "-m", "hatopt", "solve", str(hat_file)] + ([] if plots else ["--no-plots"])
     for k in range(runs):
-        progress(f"cli {'with' if plots else 'without'} plots: run {k + 1}/{runs}")
+        progress(f"cli {hat_file.name} {'with' if plots else 'without'} plots: run {k + 1}/{runs}")
         with tempfile.TemporaryDirectory(prefix="hatopt-bench-") as tmp:
             t0 = time.perf_counter()
             done = subprocess.run(command + ["--out", tmp], capture_output=True, text=True,

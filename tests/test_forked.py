@@ -131,3 +131,22 @@ def _alive(pid: int) -> bool:
             return stat.read().split(")")[-1].split()[0] != "Z"  # a zombie has ended
     except FileNotFoundError:
         return False
+
+
+@pytest.mark.skipif(forked.worker_count(2) < 2, reason="one usable core: the jobs run in this process")
+def test_at_the_deadline_running_jobs_are_stopped_and_waiting_ones_never_start(tmp_path):
+    target = tmp_path / "never"
+    done = []
+    began = time.monotonic()
+    results = forked.run_jobs({"quick": lambda: 1, "slow": lambda: time.sleep(30), "slower": lambda: time.sleep(30),
+                               "later": lambda: target.write_text("x")},
+                              on_done=lambda name, value: done.append((name, value[0])), workers=2,
+                              deadline=time.monotonic() + 1.0)
+    assert time.monotonic() - began < 10  # not the 30 s the running jobs would take
+    assert list(results) == ["quick"] and results["quick"][0] == 1 and done == [("quick", 1)]
+    assert not target.exists()
+
+
+def test_past_the_deadline_nothing_starts_here_either(monkeypatch):
+    monkeypatch.setenv("HATOPT_WORKERS", "1")
+    assert forked.run_jobs({"a": lambda: 1}, deadline=time.monotonic() - 1.0) == {}

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hatopt import pipeline
+from hatopt import forked, pipeline
 from hatopt.checks.diagnose import precheck
 from hatopt.pipeline import plan
 from hatopt.planners import multistart
@@ -72,7 +72,9 @@ def test_a_named_branch_is_honoured(branch_optima):
     assert [row["start"] for row in plans.extra["multistart"]["starts"]] == ["quintic to elbow-down"]
 
 
-@pytest.mark.parametrize("workers", ["forked", "spawned"])
+@pytest.mark.parametrize("workers", [
+    pytest.param("forked", marks=pytest.mark.skipif(forked.worker_count(2) < 2, reason="one usable core")),
+    "spawned"])
 def test_parallel_starts_give_the_serial_results(workers, monkeypatch):
     """Forked workers (after this process has run Ipopt: its OpenBLAS threads re-created in them)
     and spawned ones (where a process cannot fork) give the serial optima, and say when each ends."""
@@ -81,24 +83,30 @@ def test_parallel_starts_give_the_serial_results(workers, monkeypatch):
     starts = multistart.warm_starts(task, goal)
     first = pipeline.transcribe_and_solve(task, multistart.start_trajectory(task, starts[0], 1.5))
     serial = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=False)
+    forks = []
     if workers == "spawned":
         monkeypatch.setattr(multistart, "forkable", lambda: False)
-        monkeypatch.setattr(multistart, "worker_count", lambda *args: 1)
+    else:
+        run_jobs = multistart.run_jobs
+        monkeypatch.setattr(multistart, "run_jobs", lambda *a, **k: forks.append(forked.worker_count(2, k["workers"]))
+                            or run_jobs(*a, **k))
     ended = []
     parallel = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True,
                                        on_done=ended.append)
     assert sorted(ended) == sorted(o.start.label for o in serial)
+    assert forks == ([] if workers == "spawned" else [2])  # the forked path, with two workers
     assert [o.start.label for o in parallel] == [o.start.label for o in serial]
     for a, b in zip(serial, parallel):
         assert a.converged and b.converged
         assert b.result.objective == pytest.approx(a.result.objective, rel=1e-9)
 
 
-def test_a_budget_of_zero_skips_the_further_starts():
+@pytest.mark.parametrize("parallel", [True, False])
+def test_a_budget_of_zero_skips_the_further_starts(parallel):
     task = resolve(two_optima("best", multistart={"perturbed": 1, "budget_s": 1e-9}))
     goal = precheck(task)
     starts = multistart.warm_starts(task, goal)
-    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, {}, parallel=False)
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, {}, parallel=parallel)
     assert all(o.result is None and o.summary()["status"].startswith("skipped") for o in outcomes)
 
 
@@ -135,7 +143,8 @@ def test_a_sweep_worker_solves_its_starts_itself(monkeypatch):
     assert multistart.pool_size(4, 3) == 1
 
 
-def test_a_forked_start_that_raises_is_one_failed_start(monkeypatch):
+@pytest.mark.parametrize("parallel", [True, False])
+def test_a_start_that_raises_is_one_failed_start(monkeypatch, parallel):
     task = resolve(two_optima("best", multistart={"perturbed": 1, "workers": 2}))
     starts = multistart.warm_starts(task, precheck(task))
     first = pipeline.transcribe_and_solve(task, multistart.start_trajectory(task, starts[0], 1.5))
@@ -147,7 +156,7 @@ def test_a_forked_start_that_raises_is_one_failed_start(monkeypatch):
         return solve_one(task, start, *args)
 
     monkeypatch.setattr(multistart, "_solve_one", failing)
-    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=True)
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, first.scales, parallel=parallel)
     assert outcomes[0].result is None and outcomes[0].summary()["status"] == "failed: RuntimeError: the solver broke"
     assert outcomes[1].converged
 
@@ -186,3 +195,14 @@ def test_perturbed_starts_onto_a_head_are_perturbed():
     ends = bumped.sample(np.array([0.0, split, 2.0]))
     np.testing.assert_allclose(ends["v"], 0.0, atol=1e-12)
     np.testing.assert_allclose(ends["a"], 0.0, atol=1e-12)
+
+
+@pytest.mark.skipif(forked.worker_count(2) < 2, reason="one usable core: no worker to lose")
+def test_a_worker_that_dies_is_a_failed_start_not_a_failed_run(monkeypatch):
+    import os
+
+    task = resolve(two_optima("best", multistart={"perturbed": 1, "workers": 2}))
+    starts = multistart.warm_starts(task, precheck(task))
+    monkeypatch.setattr(multistart, "_solve_one", lambda *args: os._exit(3))  # in the worker: it dies
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, {}, parallel=True)
+    assert all(o.result is None and o.summary()["status"].startswith("failed: BrokenProcessPool") for o in outcomes)

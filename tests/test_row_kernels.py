@@ -93,14 +93,11 @@ def test_block_diagonal_refuses_overlapping_blocks():
         block_diagonal(block, np.array([0, 2]), np.array([0, 2]), 6, 6)
 
 
-@pytest.mark.slow
-def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
-    """Talos's hat problem on 4 intervals, 5 % of its clearance rows imposed at random (as a lazy
-    round would): Ipopt's jac_g and hess_lag with the kernels equal those differentiated
-    symbolically, row for row."""
+def _lazy_round(name: str, intervals: int, share: float, seed: int):
+    """``problems/NAME.yaml`` on ``intervals`` intervals with ``share`` of its allowed path rows
+    imposed at random (as a lazy round would): (transcription, constraint, its kernel rows, rng)."""
     from hatopt.checks.diagnose import precheck
     from hatopt.pipeline import baseline_duration, path_constraint
-    from hatopt.planners.backends import _derivatives
     from hatopt.planners.baseline import plan_baseline
     from hatopt.planners.collocation import Transcription
     from hatopt.planners.schemes import make_scheme
@@ -109,72 +106,58 @@ def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
 
     from conftest import ROOT
 
-    problem = load_problem(ROOT / "problems" / "talos_hat.yaml").model_copy(update={
-        "transcription": Mesh(intervals=4, method="hermite-simpson"), "refine": None, "multistart": None})
+    problem = load_problem(ROOT / "problems" / f"{name}.yaml").model_copy(update={
+        "transcription": Mesh(intervals=intervals, method="hermite-simpson"), "refine": None, "multistart": None})
     task = resolve(problem)
     goal = precheck(task)
     warm = plan_baseline(task, goal, baseline_duration(task, goal)[0]).trajectory
     constraint = path_constraint(task)
-    scheme, fractions = make_scheme("hermite-simpson"), np.full(4, 0.25)
+    scheme, fractions = make_scheme("hermite-simpson"), np.full(intervals, 1 / intervals)
     allowed = constraint.allowed(Transcription(task, scheme, fractions, warm).node_times(1.0))
-    rng = np.random.default_rng(1)
-    constraint = replace(constraint, active=allowed & (rng.random(allowed.shape) < 0.05))
+    rng = np.random.default_rng(seed)
+    constraint = replace(constraint, active=allowed & (rng.random(allowed.shape) < share))
     nlp = Transcription(task, scheme, fractions, warm, path_constraint=constraint)
-    kernels, nodes = nlp.kernel_rows(), nlp.inverse_dynamics_rows()
-    assert kernels is not None and 500 < kernels.size < int(constraint.active.sum())  # descent rows stay symbolic
+    return nlp, constraint, nlp.kernel_rows(), rng
+
+
+def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng):
+    """Ipopt's jac_g and hess_lag with ``kernels`` equal those differentiated symbolically, value
+    for value at perturbed iterates, and the Jacobian's structure too (structural zeros left out:
+    MUMPS sees the same KKT pattern; a denser one took hat_3r_min_time to the iteration cap)."""
+    from hatopt.planners.backends import _derivatives
+
     x, p = nlp.variables(), nlp.parameters()
     g, _, _ = nlp.constraints()
+    nodes = nlp.inverse_dynamics_rows()
     ours = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, kernels)
     symbolic = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, None)
     for _ in range(2):
         xv = nlp.initial_guess() + rng.normal(0, 0.1, x.shape[0])
         pv, lf, lg = nlp.parameter_values(), rng.normal(), rng.normal(0, 1, g.shape[0])
-        jac, jac_ref = (np.array(d["jac_g"](xv, pv)[1].full()) for d in (ours, symbolic))
+        jac, jac_ref = (d["jac_g"](xv, pv)[1] for d in (ours, symbolic))
+        assert jac.sparsity() == jac_ref.sparsity()
+        jac, jac_ref = np.array(jac.full()), np.array(jac_ref.full())
         hess, hess_ref = (np.array(d["hess_lag"](xv, pv, lf, lg).full()) for d in (ours, symbolic))
+        assert np.abs(jac_ref[nlp.first_path_row :]).max() > 0.1  # the path rows compared, not only zeros
         assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
         assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
+
+
+@pytest.mark.slow
+def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
+    """Talos's hat problem on 4 intervals, 5 % of its clearance rows imposed at random: the
+    capsule kernels give the symbolic derivatives (the descent rows stay symbolic)."""
+    nlp, constraint, kernels, rng = _lazy_round("talos_hat", 4, 0.05, 1)
+    assert kernels is not None and 500 < kernels.size < int(constraint.active.sum())
+    _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng)
 
 
 def test_planar_scene_rows_are_kernels_with_the_symbolic_derivatives():
     """hat_3r on 6 intervals, a third of its clearance and descent rows imposed at random: every
-    imposed path row is a per-row kernel (``row_kernels.per_row_kernels``), and Ipopt's jac_g and
-    hess_lag with them equal those differentiated symbolically."""
-    from hatopt.checks.diagnose import precheck
-    from hatopt.pipeline import baseline_duration, path_constraint
-    from hatopt.planners.backends import _derivatives
-    from hatopt.planners.baseline import plan_baseline
-    from hatopt.planners.collocation import Transcription
-    from hatopt.planners.schemes import make_scheme
-    from hatopt.problem import Discretisation as Mesh, load_problem
-    from hatopt.task import resolve
-
-    from conftest import ROOT
-
-    problem = load_problem(ROOT / "problems" / "hat_3r.yaml").model_copy(update={
-        "transcription": Mesh(intervals=6, method="hermite-simpson"), "refine": None, "multistart": None})
-    task = resolve(problem)
-    goal = precheck(task)
-    warm = plan_baseline(task, goal, baseline_duration(task, goal)[0]).trajectory
-    constraint = path_constraint(task)
-    assert constraint.kernels is not None and constraint.kernels.rows == len(constraint.names)
-    scheme, fractions = make_scheme("hermite-simpson"), np.full(6, 1 / 6)
-    allowed = constraint.allowed(Transcription(task, scheme, fractions, warm).node_times(1.0))
-    rng = np.random.default_rng(3)
-    constraint = replace(constraint, active=allowed & (rng.random(allowed.shape) < 0.33))
-    nlp = Transcription(task, scheme, fractions, warm, path_constraint=constraint)
-    kernels, nodes = nlp.kernel_rows(), nlp.inverse_dynamics_rows()
+    imposed path row is a per-row kernel (``row_kernels.per_row_kernels``, interpreted), with the
+    symbolic derivatives."""
+    nlp, constraint, kernels, rng = _lazy_round("hat_3r", 6, 0.33, 3)
+    assert constraint.kernels.rows == len(constraint.names)
     assert kernels is not None and kernels.size == int(constraint.active.sum()) > 50
     assert not kernels.compile  # a few dozen operations each: interpreted
-    x, p = nlp.variables(), nlp.parameters()
-    g, _, _ = nlp.constraints()
-    ours = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, kernels)
-    symbolic = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, None)
-    for _ in range(2):
-        xv = nlp.initial_guess() + rng.normal(0, 0.1, x.shape[0])
-        pv, lf, lg = nlp.parameter_values(), rng.normal(), rng.normal(0, 1, g.shape[0])
-        jac, jac_ref = (np.array(d["jac_g"](xv, pv)[1].full()) for d in (ours, symbolic))
-        hess, hess_ref = (np.array(d["hess_lag"](xv, pv, lf, lg).full()) for d in (ours, symbolic))
-        rows = slice(nlp.first_path_row, None)
-        assert np.abs(jac_ref[rows]).max() > 0.1  # the path rows' derivatives are compared, not only zeros
-        assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
-        assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
+    _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng)

@@ -1,5 +1,5 @@
-"""Independent jobs of one process (the figures of a solution, the checks of two plans) run side
-by side in forked workers.
+"""Independent jobs of one process (the figures of a solution, the checks of two plans, the
+multi-start's further starts) run side by side in forked workers.
 
 A forked worker starts with everything the parent has built (the model, the plans, matplotlib
 already imported, Talos's decimated meshes), so a job needs no arguments and nothing is pickled
@@ -93,22 +93,28 @@ def _run(name: str):
 
 def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], None] | None = None,
              parallel: bool = True, workers: int | None = None,
-             on_done: Callable[[str], None] | None = None) -> dict[str, tuple[object, float]]:
+             on_done: Callable[[str, tuple], None] | None = None,
+             deadline: float | None = None) -> dict[str, tuple[object, float]]:
     """``{name: (result, seconds)}`` of every job (called with no arguments), in ``jobs``' order
     of submission (put the longest first). ``on_start(name)`` is told, in this process, as each job
-    is handed out. A job's exception is raised here, after the running ones finish; the others are
-    not started. An interruption here (Ctrl-C, SIGTERM) stops the workers at once. ``parallel``
-    false: one after the other here, whatever the machine; ``workers``: at most that many;
-    ``on_done(name)`` is told, in this process, as each job's result arrives."""
+    is handed out, ``on_done(name, (result, seconds))`` as each one's result arrives. A job's
+    exception is raised here, after the running ones finish; the others are not started. An
+    interruption here (Ctrl-C, SIGTERM) stops the workers at once. ``parallel`` false: one after
+    the other here, whatever the machine; ``workers``: at most that many. ``deadline``
+    (``time.monotonic()``): jobs not begun by then are not started and, in workers, running ones
+    are stopped; the answer then holds only the jobs that finished."""
     count = worker_count(len(jobs), workers) if parallel else 1
+    late = (lambda: False) if deadline is None else (lambda: time.monotonic() > deadline)
     if count == 1:
         results = {}
         for name in jobs:
+            if late():
+                break
             if on_start is not None:
                 on_start(name)
             results[name] = _timed(jobs[name])
             if on_done is not None:
-                on_done(name)
+                on_done(name, results[name])
         return results
     _JOBS.clear()
     _JOBS.update(jobs)
@@ -117,13 +123,17 @@ def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], No
                                initargs=(os.getpid(),))
     try:
         running = {}
-        while pending or running:
-            while pending and len(running) < count:
+        while (pending and not late()) or running:
+            while pending and len(running) < count and not late():
                 name = pending.pop(0)
                 if on_start is not None:
                     on_start(name)
                 running[pool.submit(_run, name)] = name
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            timeout = None if deadline is None else max(0.0, deadline - time.monotonic())
+            done, _ = wait(running, timeout=timeout, return_when=FIRST_COMPLETED)
+            if not done and late():  # past the deadline: the running jobs are abandoned
+                _stop(pool)
+                return {name: results[name] for name in jobs if name in results}
             for future in done:
                 name = running.pop(future)
                 ok, value = future.result()
@@ -133,13 +143,18 @@ def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], No
                     raise value
                 results[name] = value
                 if on_done is not None:
-                    on_done(name)
+                    on_done(name, value)
     except BaseException:
-        for process in list(getattr(pool, "_processes", {}).values()):
-            process.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop(pool)
         raise
     finally:
         _JOBS.clear()
     pool.shutdown(wait=True)
-    return {name: results[name] for name in jobs}
+    return {name: results[name] for name in jobs if name in results}
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's workers and shut it down, running jobs abandoned."""
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)

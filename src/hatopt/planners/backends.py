@@ -302,8 +302,9 @@ def _ctrl_c_stops_the_solver(counter: _IterationCounter):
     inside CasADi (which turns it into a failed solve, "NonIpopt_Exception_Thrown", whose results
     would be written); ``solve_nlp`` raises KeyboardInterrupt (SIGTERM: ``signals.Terminated``)
     once the solver has returned.
-    Only in the main thread, where Python delivers signals."""
-    if threading.current_thread() is not threading.main_thread():
+    Only in the main thread, where Python delivers signals, and not where Ctrl-C is ignored (a
+    forked worker of ``hatopt.forked``: its parent handles Ctrl-C and stops it)."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         yield
         return
 
@@ -327,7 +328,8 @@ def _ctrl_c_stops_the_solver(counter: _IterationCounter):
 STRUCTURED = True
 # the inverse-dynamics rows differentiated node by node, compiled once per model (see node_derivatives)
 NODE_DERIVATIVES = True
-# clearance rows that are kernels (the body's capsule pairs) differentiated by them (see row_kernels)
+# clearance rows that are kernels (the body's capsule pairs, a planar scene's rows) differentiated by them
+# (see row_kernels)
 ROW_KERNELS = True
 
 # nlpsol builds "nlp_grad" (the Lagrangian's gradient in x and p, for the parameters'
@@ -381,7 +383,7 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
     are path rows, each a function of one node's q only (clearance; ``Transcription``), and whose
     ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node; the
     first path rows may be ``kernel_rows`` (``row_kernels.KernelRows``), differentiated by their
-    compiled kernels rather than symbolically.
+    kernels (compiled for the body's capsule kinds) rather than symbolically.
 
     CasADi would differentiate the whole NLP at once: the Hessian of the Lagrangian by colouring
     its ~60-wide bands, which the path rows then widen too (on talos_hat, 13 ms of build per
@@ -499,7 +501,7 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
         split_problem = derivatives.pop("problem")
         solver = ca.nlpsol("hat_placement", backend, split_problem, {**options, **derivatives})
         compiled = _compiled_record([(node_rows, "inverse dynamics per node"),
-                                     (kernel_rows, "the body's capsule pairs per kind")])
+                                     (kernel_rows, "the clearance rows per kind")])
     elif compile:
         solver, compiled = compiled_nlpsol("hat_placement", backend, problem, options, key=exact)
     else:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hatopt.forked import forkable, run_jobs, worker_count
+from hatopt.forked import forkable, run_jobs
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
 from hatopt.trajectory import QuinticTrajectory, add_bump
@@ -160,26 +160,65 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
                  scales: dict, on_done=None, parallel: bool = True) -> list[StartOutcome]:
     """Solve every start (the first is already solved by the caller and not in ``starts``) on
     the file's mesh with ``scales``, in up to ``multistart.workers`` processes (in this one when
-    ``parallel`` is false), within the budget: forked workers where ``hatopt.forked`` can fork
-    (they start with this process's models and solvers), else spawned ones, which resolve the
-    task again. ``on_done(label)`` is told as each start ends."""
+    ``parallel`` is false), within the budget (starts not begun by then are skipped, running ones
+    abandoned when they run in workers): forked workers where ``hatopt.forked`` can fork (they
+    start with this process's models and solvers), else spawned ones, which resolve the task
+    again. A start whose solve raises, or whose worker dies, is one failed start.
+    ``on_done(label)`` is told as each start that ran ends."""
     settings = task.problem.multistart
     deadline = time.monotonic() + settings.budget_s
     outcomes = [StartOutcome(s, None) for s in starts]
-    forks = worker_count(len(starts), pool_size(settings.workers, len(starts))) if parallel else 1
-    if forks > 1:
-        return _solve_forked(task, outcomes, duration, path_constraint, scales, deadline, on_done, forks)
-    workers = pool_size(settings.workers, len(starts)) if parallel and not forkable() else 1
-    if workers == 1:
+    workers = pool_size(settings.workers, len(starts)) if parallel else 1
+    if workers > 1 and not forkable():
+        return _solve_spawned(task, outcomes, duration, scales, deadline, on_done, workers)
+    return _solve_forked(task, outcomes, duration, path_constraint, scales, deadline, on_done, workers)
+
+
+def _skipped(settings) -> str:
+    return f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
+
+
+def _failed(error: BaseException) -> str:
+    return f"failed: {type(error).__name__}: {error}"
+
+
+def _solve_forked(task: Task, outcomes: list[StartOutcome], duration: float, path_constraint, scales: dict,
+                  deadline: float, on_done, workers: int) -> list[StartOutcome]:
+    """:func:`solve_starts` here (``workers`` 1) or in forked workers (``hatopt.forked.run_jobs``,
+    which runs them here where it cannot fork)."""
+    settings = task.problem.multistart
+
+    def job(start: WarmStart):
+        try:
+            return (*_solve_one(task, start, duration, path_constraint, scales), "")
+        except Exception as error:
+            return None, 0.0, _failed(error)
+
+    def ended(name: str, value) -> None:
+        outcome = outcomes[int(name)]
+        outcome.result, outcome.wall_s, outcome.note = value[0]
+        if on_done is not None:
+            on_done(outcome.start.label)
+
+    jobs = {str(i): (lambda start=o.start: job(start)) for i, o in enumerate(outcomes)}
+    try:
+        run_jobs(jobs, workers=workers, on_done=ended, deadline=deadline)
+    except Exception as error:  # a worker that died (BrokenProcessPool), a result that would not pickle
         for outcome in outcomes:
-            if time.monotonic() > deadline:
-                outcome.note = _skipped(settings)
-                continue
-            outcome.result, outcome.wall_s = _solve_one(task, outcome.start, duration, path_constraint, scales)
-            if on_done:
-                on_done(outcome.start.label)
-        return outcomes
-    context = multiprocessing.get_context("spawn")  # where this process cannot fork (hatopt.forked)
+            if outcome.result is None and not outcome.note:
+                outcome.note = _failed(error)
+    for outcome in outcomes:
+        if outcome.result is None and not outcome.note:
+            outcome.note = _skipped(settings)
+    return outcomes
+
+
+def _solve_spawned(task: Task, outcomes: list[StartOutcome], duration: float, scales: dict, deadline: float,
+                   on_done, workers: int) -> list[StartOutcome]:
+    """:func:`solve_starts` in spawned workers (where this process cannot fork), which resolve
+    the task again (models are rebuilt, not pickled)."""
+    settings = task.problem.multistart
+    context = multiprocessing.get_context("spawn")
     with futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
         pending = {pool.submit(_solve_in_worker, task.problem, o.start, duration, scales): o for o in outcomes}
         try:
@@ -188,7 +227,7 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
                 try:
                     outcome.result, outcome.wall_s = future.result()
                 except Exception as error:  # a start that crashes its worker is one failed start
-                    outcome.note = f"failed: {type(error).__name__}: {error}"
+                    outcome.note = _failed(error)
                 if on_done:
                     on_done(outcome.start.label)
         except futures.TimeoutError:
@@ -201,40 +240,15 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
     return outcomes
 
 
-def _skipped(settings) -> str:
-    return f"skipped: multistart.budget_s {settings.budget_s:g} s used up"
-
-
-def _solve_forked(task: Task, outcomes: list[StartOutcome], duration: float, path_constraint, scales: dict,
-                  deadline: float, on_done, workers: int) -> list[StartOutcome]:
-    """:func:`solve_starts` in ``workers`` forked workers (``hatopt.forked.run_jobs``): a start
-    not begun by the deadline is skipped, one whose solve raises is one failed start."""
-    settings = task.problem.multistart
-
-    def job(start: WarmStart):
-        if time.monotonic() > deadline:
-            return None, 0.0, _skipped(settings)
-        try:
-            return (*_solve_one(task, start, duration, path_constraint, scales), "")
-        except Exception as error:
-            return None, 0.0, f"failed: {type(error).__name__}: {error}"
-
-    jobs = {str(i): (lambda start=o.start: job(start)) for i, o in enumerate(outcomes)}
-    labels = {str(i): o.start.label for i, o in enumerate(outcomes)}
-    done = run_jobs(jobs, workers=workers, on_done=None if on_done is None else (lambda name: on_done(labels[name])))
-    for i, outcome in enumerate(outcomes):
-        outcome.result, outcome.wall_s, outcome.note = done[str(i)][0]
-    return outcomes
-
-
-# a later start is chosen only when its objective is lower by more than this (relative): starts
-# that reach one optimum differ by ~1e-12 (the solver's tolerance), which must not pick the start
+# a later start is chosen only when its objective is lower by more than this times max(1, |f|):
+# starts that reach one optimum differ by ~1e-12 (the solver's tolerance), which must not pick
+# the start
 TIE_REL = 1e-8
 
 
 def best(outcomes: list[StartOutcome]) -> StartOutcome | None:
-    """The converged start of least objective (ties within :data:`TIE_REL`: the earlier start),
-    or None."""
+    """The converged start of least objective (ties within :data:`TIE_REL` x max(1, |f|): the
+    earlier start), or None."""
     chosen = None
     for outcome in (o for o in outcomes if o.converged):
         value = float(outcome.result.objective)

@@ -9,6 +9,10 @@ every imposed row, then building and interpreting those functions) took most of 
 gradient and Hessian in q are generated as C once per robot and hat (cached on disk); a round maps
 them over its imposed (row, node) pairs with the numbers as inputs, and places the results into
 the NLP's Jacobian and Hessian (sums per node) by sparsity casts.
+
+A planar scene's few dozen rows take the same path with one kernel per row and no parameters
+(:func:`per_row_kernels`), interpreted: compiling their 134 functions took 20 s at first use
+(docs/measurements.md, "The planar head problems end to end").
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ class RowKernels:
         return len(self.kind)
 
 
-COMPILE_PER_ROW = False
+COMPILE_PER_ROW = False  # per_row_kernels compiled to C: 8.6 s instead of 10 s a warm hat_3r run, 20 s to compile once
 _DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions by the kernels' serialised form
 
 
@@ -98,10 +102,12 @@ class KernelRows:
         n, nx, nodes = self.kernels.functions[0].size1_in(0), x.shape[0], len(self.q_offsets)
         kinds = self.kernels.kind[self.rows]
         parts, position = [], np.empty((self.size, n), int)
+        used = np.zeros((self.size, n), bool)  # the q each instance depends on: the Jacobian's structure
         hessian_sum, start = 0, 0
         for kind in np.unique(kinds):
             chosen = np.flatnonzero(kinds == kind)
             count = len(chosen)
+            used[chosen] = _depends_on(self.kernels.functions[kind])
             index = (self.q_offsets[self.nodes[chosen]][:, None] + np.arange(n)[None, :]).ravel()
             q = ca.reshape(x[index.tolist()], n, count)
             p = ca.DM(self.kernels.params[:, self.rows[chosen]])
@@ -114,14 +120,22 @@ class KernelRows:
             per_pair = ca.reshape(ca.sparsity_cast(hess, ca.Sparsity.dense(triangle * count, 1)), triangle, count)
             to_nodes = ca.DM(ca.Sparsity.triplet(count, nodes, np.arange(count).tolist(), self.nodes[chosen].tolist()), 1.0)
             hessian_sum = hessian_sum + ca.mtimes(per_pair, to_nodes)
-        rows = np.repeat(np.arange(self.size), n)
-        cols = (self.q_offsets[self.nodes][:, None] + np.arange(n)[None, :]).ravel()
+        keep = used.ravel()  # structural zeros left out: the same structure as CasADi's own Jacobian
+        rows = np.repeat(np.arange(self.size), n)[keep]
+        cols = (self.q_offsets[self.nodes][:, None] + np.arange(n)[None, :]).ravel()[keep]
         order = np.lexsort((rows, cols))  # CasADi's column-major order of the nonzeros
-        values = ca.vertcat(*parts)[position.ravel()[order].tolist()]
+        values = ca.vertcat(*parts)[position.ravel()[keep][order].tolist()]
         jacobian = ca.sparsity_cast(values, ca.Sparsity.triplet(self.size, nx, rows[order].tolist(), cols[order].tolist()))
         block = hessians[0].sparsity_out(0)
         hessian = ca.sparsity_cast(ca.vec(hessian_sum), block_diagonal(block, self.q_offsets, self.q_offsets, nx, nx))
         return jacobian, hessian
+
+
+def _depends_on(function: ca.Function) -> np.ndarray:
+    """(n,) bool: the entries of q the kernel's value structurally depends on."""
+    mask = np.zeros(function.size1_in(0), bool)
+    mask[np.asarray(function.sparsity_jac(0, 0).get_col(), int)] = True
+    return mask
 
 
 def block_diagonal(block: ca.Sparsity, row_offsets: np.ndarray, col_offsets: np.ndarray, height: int,
