@@ -320,3 +320,19 @@ def test_the_solver_builds_no_parameter_gradient_and_keeps_its_multipliers(monke
     assert np.abs(default.lam_g).max() > 1e-3  # multipliers there to compare
     np.testing.assert_allclose(ours.lam_g, default.lam_g, rtol=0, atol=1e-12)
     np.testing.assert_allclose(ours.lam_x, default.lam_x, rtol=0, atol=1e-12)
+
+
+def test_a_retried_solve_is_said_in_the_report(tmp_path):
+    """The monotone retry of the last solve shows in report.json (optimum.retried_monotone) and in
+    report.md, in words; a solve that needed none says nothing of it."""
+    text = HAT.read_text().replace("  max_iter: 500", "  max_iter: 3").replace("name: tutorial_bare_arm", "name: capped")
+    problem = tmp_path / "capped.yaml"
+    problem.write_text(text + "\nmultistart: false\nrefine: false\n")
+    result = run_cli("solve", problem, "--no-plots", "--out", tmp_path / "out")
+    assert result.returncode != 0  # three iterations do not solve it: the verdict says so
+    report = json.loads((tmp_path / "out" / "capped" / "report.json").read_text())
+    assert report["optimum"]["retried_monotone"] == {"status": "Maximum_Iterations_Exceeded", "iterations": 3}
+    markdown = (tmp_path / "out" / "capped" / "report.md").read_text()
+    assert "ended at Maximum_Iterations_Exceeded after 3 iterations; it was solved again" in markdown
+    shipped = json.loads((ROOT / "results" / "tutorial_bare_arm" / "report.json").read_text())
+    assert "retried_monotone" not in shipped["optimum"]

@@ -184,6 +184,9 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     extra["objective"] = {"value": result.objective, "terms": result.terms}
     extra["optimum"] = {"solver_residuals": solver_residuals(result.stats),
                         "active_limits": active_limits(task, result.trajectory)}
+    retried = (result.stats or {}).get("retried_monotone")
+    if retried:  # the last solve needed Ipopt's monotone barrier update (backends.RETRY_MONOTONE)
+        extra["optimum"]["retried_monotone"] = retried
     if check:
         stage("checking the optimum on twice the mesh with Radau 3")
         extra["optimality_check"] = optimality_check(task, result, constraint)

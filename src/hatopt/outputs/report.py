@@ -183,6 +183,11 @@ def _optimum_lines(report: dict) -> list[str]:
             lines += [f"**KKT residuals** at the solver's last iterate: primal infeasibility "
                       f"{residuals['primal_infeasibility']:.1e}, dual infeasibility "
                       f"{residuals['dual_infeasibility']:.1e}, barrier parameter {residuals['barrier']:.1e}.", ""]
+        retried = optimum.get("retried_monotone")
+        if retried:
+            lines += [f"**Barrier update:** the last solve with Ipopt's adaptive barrier update ended at "
+                      f"{retried['status']} after {retried['iterations']} iterations; it was solved again from "
+                      f"the same start with the monotone one (both counted in its iterations).", ""]
         active = describe(optimum.get("active_limits", []))
         lines += (["**Active limits** (the optimum rides them):", ""] + [f"- {line}" for line in active]
                   if active else ["**Active limits:** none; no position, velocity or torque limit is reached."])
