@@ -178,7 +178,7 @@ FUNCTION_EVAL_KEYS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l",
 def function_eval_keys(backend: str) -> tuple[str, ...]:
     """The :data:`FUNCTION_EVAL_KEYS` a ``backend``'s solver has (Ipopt's has no nlp_grad: see
     :data:`NLPSOL_OPTIONS`)."""
-    skip = {"nlp_grad"} if backend == "ipopt" and NLPSOL_OPTIONS.get("no_nlp_grad") else set()
+    skip = {"nlp_grad"} if nlpsol_options(backend).get("no_nlp_grad") else set()
     return tuple(k for k in FUNCTION_EVAL_KEYS if k not in skip)
 
 
@@ -335,9 +335,14 @@ ROW_KERNELS = True
 # nlpsol builds "nlp_grad" (the Lagrangian's gradient in x and p, for the parameters'
 # multipliers lam_p, which hatopt never reads) by reverse-mode AD of the whole NLP at set-up:
 # 0.3-0.5 s of every hat_3r solver's 0.35-0.5 s set-up, eight solvers a run (measured 2026-12-22,
-# scripts in docs/measurements.md, "nlpsol's set-up"). Ipopt's own multipliers (lam_x, lam_g)
-# are unaffected. Ipopt only: Fatrop's interface calls nlp_grad after its solve.
+# docs/measurements.md, "The planar head problems end to end"). Ipopt's own multipliers (lam_x,
+# lam_g) are unaffected. Ipopt only: Fatrop's interface calls nlp_grad after its solve.
 NLPSOL_OPTIONS = {"calc_lam_p": False, "no_nlp_grad": True}
+
+
+def nlpsol_options(backend: str) -> dict:
+    """The :data:`NLPSOL_OPTIONS` a ``backend``'s solver is built with (Ipopt's only)."""
+    return NLPSOL_OPTIONS if backend == "ipopt" else {}
 
 # solvers built in this process (see _cached_solver): entry number -> _Kept
 _SOLVERS: OrderedDict = OrderedDict()
@@ -574,8 +579,8 @@ def _solve_nlp_once(nlp, backend: Backend, max_iter: int, options: dict, on_iter
     t_build = time.perf_counter()
     x = nlp.variables()
     g, lbg, ubg, to_blocks, structure = backend.layout.solver_constraints(nlp)
-    nlp_options = {"print_time": False, "record_time": True, **(NLPSOL_OPTIONS if backend.name == "ipopt" else {}),
-                   **structure, **backend.nlp_options(max_iter, options)}
+    nlp_options = {"print_time": False, "record_time": True, **nlpsol_options(backend.name), **structure,
+                   **backend.nlp_options(max_iter, options)}
     problem = {"x": x, "p": nlp.parameters(), "f": nlp.objective, "g": g}
     with _option_errors(backend.name):
         split = _exact_ipopt(backend.name, nlp_options, compile)

@@ -171,7 +171,7 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
     workers = pool_size(settings.workers, len(starts)) if parallel else 1
     if workers > 1 and not forkable():
         return _solve_spawned(task, outcomes, duration, scales, deadline, on_done, workers)
-    return _solve_forked(task, outcomes, duration, path_constraint, scales, deadline, on_done, workers)
+    return _solve_as_jobs(task, outcomes, duration, path_constraint, scales, deadline, on_done, workers)
 
 
 def _skipped(settings) -> str:
@@ -182,7 +182,7 @@ def _failed(error: BaseException) -> str:
     return f"failed: {type(error).__name__}: {error}"
 
 
-def _solve_forked(task: Task, outcomes: list[StartOutcome], duration: float, path_constraint, scales: dict,
+def _solve_as_jobs(task: Task, outcomes: list[StartOutcome], duration: float, path_constraint, scales: dict,
                   deadline: float, on_done, workers: int) -> list[StartOutcome]:
     """:func:`solve_starts` here (``workers`` 1) or in forked workers (``hatopt.forked.run_jobs``,
     which runs them here where it cannot fork)."""
