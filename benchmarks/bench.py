@@ -142,6 +142,8 @@ def machine_info() -> dict:
     import casadi
     import pinocchio
 
+    from hatopt.planners.allocator import keep_freed_memory
+
     from hatopt import __version__
 
     try:
@@ -158,6 +160,7 @@ def machine_info() -> dict:
         "python_implementation": platform.python_implementation(),
         "casadi": casadi.__version__,
         "pinocchio": pinocchio.__version__,
+        "freed_memory_kept": keep_freed_memory(),  # every path and the reference alike (planners.allocator)
         "numpy": np.__version__,
         "hatopt": __version__,
         "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
@@ -563,6 +566,7 @@ def hard_variant(hat):
 
 def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
     """Run the benchmark, write ``out`` (JSON, atomically) and return what it holds."""
+    from hatopt.planners.allocator import keep_freed_memory
     from hatopt.problem import Discretisation as Transcription, load_problem
 
     if repeats < 1:
@@ -575,6 +579,7 @@ def run(short: bool, repeats: int, out: Path, *, quiet: bool = False) -> dict:
 
     global _checkpoint
     _start_checkpoints(Path(out))
+    keep_freed_memory()  # before the first case: the same allocator for every path and the reference
     hat_file = _find_hat_file()
     hat = load_problem(hat_file).model_copy(update={"name": "hat_3r"})  # the bench's name for the bare 3R arm
     intervals = SHORT_INTERVALS if short else FULL_INTERVALS

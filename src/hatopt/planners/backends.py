@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hatopt.planners.allocator import keep_freed_memory
 from hatopt.planners.compiled import compiled_nlpsol, library_key, nlp_function
 from hatopt.planners.layouts import LAYOUTS
 
@@ -561,6 +562,7 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     :data:`RETRY_MONOTONE` is solved again with the monotone one; the solution says so
     (``stats["retried_monotone"]``: the first attempt's status and iterations, both counted)."""
     backend = BACKENDS[backend] if isinstance(backend, str) else backend
+    keep_freed_memory()  # MUMPS's per-factorisation workspace reused, not re-faulted (planners.allocator)
     first = _solve_nlp_once(nlp, backend, max_iter, options, on_iteration, compile, multipliers)
     if first.success or backend.name != "ipopt" or "mu_strategy" in options or first.status not in RETRY_MONOTONE:
         return first
