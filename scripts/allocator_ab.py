@@ -5,7 +5,7 @@
 Each (case, setting) runs in a fresh interpreter (the setting is process-wide), alternating
 off/on; in each, ``runs`` single solves as the bench does them (``bench.solve_once``: no
 multi-start, no verify), the first not counted. Prints the medians of the solve's wall time and
-of the process's user and system CPU over a solve, and the peak RSS.
+of the process's user and system CPU over each run (the NLP's build included), and the peak RSS.
 """
 
 from __future__ import annotations
