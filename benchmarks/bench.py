@@ -142,7 +142,7 @@ def machine_info() -> dict:
     import casadi
     import pinocchio
 
-    from hatopt.planners.allocator import keep_freed_memory
+    from hatopt.planners.allocator import keep_freed_memory, settings as malloc_settings
 
     from hatopt import __version__
 
@@ -161,6 +161,7 @@ def machine_info() -> dict:
         "casadi": casadi.__version__,
         "pinocchio": pinocchio.__version__,
         "freed_memory_kept": keep_freed_memory(),  # every path and the reference alike (planners.allocator)
+        "malloc_settings": malloc_settings(),
         "numpy": np.__version__,
         "hatopt": __version__,
         "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),

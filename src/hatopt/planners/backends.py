@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hatopt.planners.allocator import keep_freed_memory
+from hatopt.planners.allocator import keep_freed_memory, release_freed_memory
 from hatopt.planners.compiled import compiled_nlpsol, library_key, nlp_function
 from hatopt.planners.layouts import LAYOUTS
 
@@ -563,6 +563,15 @@ def solve_nlp(nlp, backend: Backend | str, max_iter: int, options: dict, on_iter
     (``stats["retried_monotone"]``: the first attempt's status and iterations, both counted)."""
     backend = BACKENDS[backend] if isinstance(backend, str) else backend
     keep_freed_memory()  # MUMPS's per-factorisation workspace reused, not re-faulted (planners.allocator)
+    try:
+        return _solve_with_retry(nlp, backend, max_iter, options, on_iteration, compile, multipliers)
+    finally:
+        release_freed_memory()  # the solve's free memory back to the kernel, once
+
+
+def _solve_with_retry(nlp, backend: Backend, max_iter: int, options: dict, on_iteration, compile: bool,
+                      multipliers) -> NlpSolution:
+    """:func:`solve_nlp`'s solve, again with the monotone barrier when the adaptive one failed."""
     first = _solve_nlp_once(nlp, backend, max_iter, options, on_iteration, compile, multipliers)
     if first.success or backend.name != "ipopt" or "mu_strategy" in options or first.status not in RETRY_MONOTONE:
         return first
