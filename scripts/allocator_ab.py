@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = """
-import json, os, resource, sys, time
+import json, os, resource, sys
 import numpy as np
 sys.path[:0] = [{root!r}, {benchmarks!r}]
 from benchmarks.bench import hard_variant, solve_once

@@ -32,11 +32,10 @@ print(json.dumps({"applied": applied, "settings": allocator.settings(), "faults"
                   "held_mb": held, "released_mb": resident_mb()}))
 """
 
-OWN_TUNING = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_", "GLIBC_TUNABLES")
-
-
 def probe(**env) -> dict:
-    base = {k: v for k, v in os.environ.items() if k not in OWN_TUNING}
+    from hatopt.planners.allocator import TUNED_BY
+
+    base = {k: v for k, v in os.environ.items() if k not in TUNED_BY}
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env={**base, **env},
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])

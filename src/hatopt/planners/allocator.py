@@ -22,6 +22,7 @@ forked workers.
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import platform
 
@@ -56,6 +57,7 @@ def release_freed_memory() -> None:
         _libc().malloc_trim(0)
 
 
+@functools.cache  # one handle for the process: release_freed_memory runs after every solve
 def _libc():
     libc = ctypes.CDLL(None)  # the C library this process runs on
     libc.mallopt.argtypes, libc.mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
