@@ -112,6 +112,29 @@ def test_a_round_that_violates_rows_also_imposes_the_rows_near_binding_at_its_pl
     assert (near | plain).sum() == near.sum()
 
 
+def test_a_round_deep_through_the_body_restarts_without_the_rows_near_its_plan():
+    """The round after a plan that went deeper than RESTART_DEPTH_M through a missed row starts
+    from the first warm start again: it gets the violated rows (and neighbours) but not the rows
+    near binding at the abandoned plan; a shallow miss continues from the plan, and then the
+    rows near binding there are added too."""
+    q = ca.SX.sym("q", 1)
+    function = ca.Function("d", [q], [ca.vertcat(q, q + 0.01, 10 + q)])
+    constraint = PathConstraint(function, ["a", "b", "c"], 0.0, active=np.zeros((3, 12), bool))
+    allowed = np.ones((3, 12), bool)
+    for depth, restarts in ((2 * lazy.RESTART_DEPTH_M, True), (0.5 * lazy.RESTART_DEPTH_M, False)):
+        Q = np.full((1, 12), 1.0)
+        Q[0, 0] = -depth  # a violated at node 0 (b too when deeper than 1 cm); c never near
+        Q[0, 6] = 0.02  # a and b near binding at node 6, not violated
+        missing = lazy.missing_rows(constraint, Q, allowed)
+        nearby = function(ca.DM(Q)).full() < lazy.ACTIVATION_M
+        nxt, restart = lazy.next_round(constraint, Q, missing, 1, allowed)
+        assert restart == restarts
+        assert (nxt.active == lazy.dilate(missing if restarts else missing | nearby)).all()
+        assert bool(nxt.active[:2, 6].all()) == (not restarts)  # the rows near binding at the plan: unless restarting
+        assert not nxt.active[2].any()
+    assert lazy.next_round(constraint, Q, missing, lazy.MAX_ROUNDS, allowed)[0].active.all()  # then every row
+
+
 def test_joint_ranges_are_imposed_from_the_start_and_a_deep_round_is_measured():
     """Rows named ``range:`` (body.proxies' joint ranges, linear and cheap) are imposed at every
     node however far from binding; ``deepest`` is the worst gap of the rows a round missed (what

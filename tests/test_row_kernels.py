@@ -42,14 +42,16 @@ def test_kernels_are_the_clearance_functions_capsule_rows(talos_arm):
         assert rows.min() < 0.05 < rows.max()  # near and far pairs both checked
 
 
-def _made_up_nlp(kernels, function, nodes=4, padding=3, seed=0):
-    """x = [q_0, pad, q_1, pad, ...]; instances (row, node) drawn at random, sorted by row as a
-    transcription imposes them; the reference: the same rows as one SX vector of x."""
+def _made_up_nlp(kernels, function, nodes=4, padding=3, seed=0, used=None):
+    """x = [q_0, pad, q_1, pad, ...]; instances (row, node) drawn at random (at the ``used``
+    nodes only, if given), sorted by row as a transcription imposes them; the reference: the
+    same rows as one SX vector of x."""
     rng = np.random.default_rng(seed)
     nq = kernels.functions[0].size1_in(0)
     per_node = nq + padding
     x = ca.SX.sym("x", per_node * nodes)
-    pairs = sorted({(int(r), int(k)) for r, k in zip(rng.integers(0, kernels.rows, 60), rng.integers(0, nodes, 60))})
+    at_nodes = rng.integers(0, nodes, 60) if used is None else rng.choice(used, 60)
+    pairs = sorted({(int(r), int(k)) for r, k in zip(rng.integers(0, kernels.rows, 60), at_nodes)})
     rows, at = (np.array(v, int) for v in zip(*pairs))
     expression = ca.vertcat(*[function(x[k * per_node : k * per_node + nq])[int(r)] for r, k in zip(rows, at)])
     return x, expression, KernelRows(kernels, rows, at, np.arange(nodes) * per_node, compile=False), rng
@@ -66,13 +68,28 @@ def test_kernel_rows_derivatives_are_casadis_of_the_same_rows(talos_arm, compile
     x, expression, rows, rng = _made_up_nlp(kernels, function)
     rows = replace(rows, compile=compiled)
     assert len(set(rows.nodes)) > 1 and len(set(rows.kernels.kind[rows.rows])) > 1
+    _, _, record = row_kernels.kernel_derivatives(rows.kernels, compiled)
+    assert (record["library"] is not None) == compiled
+    _assert_derivatives_match(proxies, x, expression, rows, rng)
+
+
+def test_nodes_without_kernel_rows_get_no_curvature(talos_arm):
+    """A lazy round may impose kernel rows at some nodes only (rows near binding at the plan's
+    end, say): the other nodes' blocks of the Hessian are zeros, not an assembly error (it was
+    'Mismatching nonzero count' when a refined mesh started from a plan with few rows near)."""
+    proxies, function, kernels = talos_arm
+    x, expression, rows, rng = _made_up_nlp(kernels, function, nodes=5, used=[1, 3], seed=4)
+    assert set(rows.nodes) == {1, 3}
+    _assert_derivatives_match(proxies, x, expression, rows, rng)
+
+
+def _assert_derivatives_match(proxies, x, expression, rows, rng):
+    """The Jacobian and Hessian of the kernel rows equal CasADi's of ``expression``, at random q."""
     lam = ca.SX.sym("lam", rows.size)
     X, LAM = ca.MX.sym("x", x.shape[0]), ca.MX.sym("lam", rows.size)
     ours = ca.Function("ours", [X, LAM], list(rows.jacobian_and_hessian(X, LAM)))
     reference = ca.Function("reference", [x, lam], [ca.jacobian(expression, x),
                                                      ca.triu(ca.hessian(ca.dot(lam, expression), x)[0])])
-    _, _, record = row_kernels.kernel_derivatives(rows.kernels, compiled)
-    assert (record["library"] is not None) == compiled
     model = proxies.collision.model
     for _ in range(3):
         q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (x.shape[0] // model.nq + 1, model.nq))

@@ -674,8 +674,12 @@ def transcribe_and_solve(
     fractions: np.ndarray | None = None,
     path_constraint: PathConstraint | None = None,
     scales: dict | None = None,
+    refined: bool = False,
 ) -> CollocationResult:
-    """Build the collocation NLP of ``task`` (scheme, mesh and solver from its file) and solve it."""
+    """Build the collocation NLP of ``task`` (scheme, mesh and solver from its file) and solve it.
+
+    ``refined``: the warm start is the optimum of a coarser mesh, so fewer lazy rows are imposed
+    at first (those within ``lazy.REFINED_ACTIVATION_M`` of binding there)."""
     t_build = time.perf_counter()
     settings, solver = task.problem.transcription, task.problem.solver
     scheme = make_scheme(settings.method, settings.degree)
@@ -690,7 +694,8 @@ def transcribe_and_solve(
 
         allowed = path_constraint.allowed(mesh_node_times(scheme, fractions, 1.0))
         constraint = rows.initial_rows(path_constraint, warm_start.sample(
-            mesh_node_times(scheme, fractions, warm_start.duration))["q"].T, allowed)
+            mesh_node_times(scheme, fractions, warm_start.duration))["q"].T, allowed,
+            rows.REFINED_ACTIVATION_M if refined else rows.ACTIVATION_M)
     lazy_limits = settings.limits_between_nodes == "lazy"
     if lazy_limits:  # the between-node rows only where they can bind (planners.lazy_limits)
         from hatopt.planners import lazy_limits as hull
@@ -723,13 +728,14 @@ def transcribe_and_solve(
         broken = hull.hull_violations(task.model, scheme, trajectory) if lazy_limits else None
         if not missing.any() and not (lazy_limits and hull.missing(mask, broken)):
             break
+        restart = False  # from the first round's warm start instead of this plan (planners.lazy)
         if missing.any():
-            constraint = rows.with_rows(constraint, missing, round_, allowed, Q if rows.REACTIVATE else None)
+            constraint, restart = rows.next_round(constraint, Q, missing, round_, allowed)
         if lazy_limits:
             mask = hull.with_intervals(mask, broken, round_)
         warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
         previous = (nlp, sol)
-        if lazy and rows.deepest(constraint, Q, missing) > rows.RESTART_DEPTH_M:
+        if restart:
             (warm_start, scales), previous = first, None
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])

@@ -22,12 +22,17 @@ import numpy as np
 from hatopt.planners.collocation import PathConstraint
 
 ACTIVATION_M = 0.05  # rows within 5 cm of their bound at the warm start are imposed from the start
+# a refined mesh starts at the coarser mesh's optimum, which moves little: rows within 1 cm there
+# (g1_hat's solves 135 -> 105 s, talos_hat's refined mesh 7228 -> 6152 rows; docs/body-collision.md)
+REFINED_ACTIVATION_M = 0.01
 NEIGHBOURS = 2  # and the same row at this many nodes either side of each such node
 MAX_ROUNDS = 8  # after this many additions every row is imposed
 VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
 REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan (with_rows)
 # a round whose plan passes this deep through rows it did not impose (Talos's hand and hat 16 cm
-# into its thigh, falling with gravity) is not a warm start: the next round starts from the first one's
+# into its thigh, falling with gravity) is not a warm start: the next round starts from the first
+# one's. (5 cm instead: Talos's round from its crown 4.7 cm into the torso took 25 iterations
+# warm instead of 62 restarted, but hat_3r's first start 77 instead of 53; docs/body-collision.md)
 RESTART_DEPTH_M = 0.02
 ALWAYS_PREFIX = "range:"  # rows imposed at every node from the start (body.proxies' joint ranges)
 
@@ -42,11 +47,13 @@ def dilate(mask: np.ndarray, width: int = NEIGHBOURS) -> np.ndarray:
     return out
 
 
-def initial_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray) -> PathConstraint:
+def initial_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray,
+                 activation: float = ACTIVATION_M) -> PathConstraint:
     """``constraint`` imposing, among the ``allowed`` (row, node) pairs, the windowed rows (the
-    descent) everywhere and the others near binding at the configurations ``Q`` (n x nodes)."""
+    descent) everywhere and the others within ``activation`` of binding at the configurations
+    ``Q`` (n x nodes)."""
     values = constraint.values(Q)
-    near = dilate(values < constraint.lower_per_row[:, None] + ACTIVATION_M)
+    near = dilate(values < constraint.lower_per_row[:, None] + activation)
     always = np.array([name.startswith(ALWAYS_PREFIX) for name in constraint.names])  # joint ranges: cheap
     active = allowed & (near | constraint.windowed[:, None] | always[:, None])
     return replace(constraint, active=active)
@@ -64,6 +71,22 @@ def missing_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray)
     """The allowed (row, node) pairs violated at ``Q`` that ``constraint`` does not impose."""
     values = constraint.values(Q)
     return (values < constraint.lower_per_row[:, None] - VIOLATION_TOL_M) & allowed & ~constraint.active
+
+
+def next_round(constraint: PathConstraint, Q: np.ndarray, missing: np.ndarray, round_: int,
+               allowed: np.ndarray) -> tuple[PathConstraint, bool]:
+    """The rows of the round after one whose plan ``Q`` violated the ``missing`` rows, and
+    whether that round restarts from the first round's warm start (True) or from ``Q``.
+
+    A plan that passes more than :data:`RESTART_DEPTH_M` through rows it did not impose is no
+    warm start (Talos's hand 16 cm into its thigh: the next round, started there, ended at the
+    iteration cap). Restarting, only the violated rows are added (with their neighbours), not
+    the rows near binding at the abandoned plan, which the next round does not start from (on
+    talos_hat 5700 rows more, which doubled the cost of every later iteration; g1_hat's solves
+    took 832 iterations, 210 s, with them and 717, 135 s without). Continuing from
+    ``Q``, the rows near binding there are added too (:func:`with_rows`)."""
+    restart = deepest(constraint, Q, missing) > RESTART_DEPTH_M
+    return with_rows(constraint, missing, round_, allowed, None if restart or not REACTIVATE else Q), restart
 
 
 def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None,

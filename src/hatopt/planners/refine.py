@@ -53,7 +53,8 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
         if round_ == 0 and first is not None:
             result = first
         else:
-            result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales)
+            result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales,
+                                          refined=round_ > 0)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
         estimate = worst_interval_gaps(model, result.trajectory,
                                        replay_step(result.trajectory.duration, task.problem.verify))

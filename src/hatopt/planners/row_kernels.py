@@ -99,7 +99,10 @@ class KernelRows:
         """(d(rows)/dx, upper triangle of Σ lam_i d²(row_i)/dx²) for the NLP's x and the rows'
         multipliers ``lam`` (``size`` of them)."""
         gradients, hessians, self.compiled = kernel_derivatives(self.kernels, self.compile)
-        n, nx, nodes = self.kernels.functions[0].size1_in(0), x.shape[0], len(self.q_offsets)
+        n, nx = self.kernels.functions[0].size1_in(0), x.shape[0]
+        # the Hessian gets a block at the nodes that carry rows only (a lazy round may impose rows
+        # at some nodes alone)
+        carrying, node_index = np.unique(self.nodes, return_inverse=True)
         kinds = self.kernels.kind[self.rows]
         parts, position = [], np.empty((self.size, n), int)
         used = np.zeros((self.size, n), bool)  # the q each instance depends on: the Jacobian's structure
@@ -118,7 +121,8 @@ class KernelRows:
             hess = hessians[kind].map(count)(q, p, ca.reshape(lam[chosen.tolist()], 1, count))
             triangle = hessians[kind].sparsity_out(0).nnz()
             per_pair = ca.reshape(ca.sparsity_cast(hess, ca.Sparsity.dense(triangle * count, 1)), triangle, count)
-            to_nodes = ca.DM(ca.Sparsity.triplet(count, nodes, np.arange(count).tolist(), self.nodes[chosen].tolist()), 1.0)
+            to_nodes = ca.DM(ca.Sparsity.triplet(count, len(carrying), np.arange(count).tolist(),
+                                                 node_index[chosen].tolist()), 1.0)
             hessian_sum = hessian_sum + ca.mtimes(per_pair, to_nodes)
         keep = used.ravel()  # structural zeros left out: the same structure as CasADi's own Jacobian
         rows = np.repeat(np.arange(self.size), n)[keep]
@@ -127,7 +131,8 @@ class KernelRows:
         values = ca.vertcat(*parts)[position.ravel()[keep][order].tolist()]
         jacobian = ca.sparsity_cast(values, ca.Sparsity.triplet(self.size, nx, rows[order].tolist(), cols[order].tolist()))
         block = hessians[0].sparsity_out(0)
-        hessian = ca.sparsity_cast(ca.vec(hessian_sum), block_diagonal(block, self.q_offsets, self.q_offsets, nx, nx))
+        offsets = self.q_offsets[carrying]
+        hessian = ca.sparsity_cast(ca.vec(ca.densify(hessian_sum)), block_diagonal(block, offsets, offsets, nx, nx))
         return jacobian, hessian
 
 
