@@ -171,10 +171,14 @@ def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
 
 def test_planar_scene_rows_are_kernels_with_the_symbolic_derivatives():
     """hat_3r on 6 intervals, a third of its clearance and descent rows imposed at random: every
-    imposed path row is a per-row kernel (``row_kernels.per_row_kernels``, interpreted), with the
-    symbolic derivatives."""
+    imposed path row is a kernel (``planners.planar_kernels``: the clearance rows by kind,
+    compiled; the descent's row by row, interpreted), with the symbolic derivatives."""
     nlp, constraint, kernels, rng = _lazy_round("hat_3r", 6, 0.33, 3)
     assert constraint.kernels.rows == len(constraint.names)
     assert kernels is not None and kernels.size == int(constraint.active.sum()) > 50
-    assert not kernels.compile  # a few dozen operations each: interpreted
+    worth = constraint.kernels.compiled_kinds()
+    descent = [name.startswith("descent/") for name in constraint.names]
+    assert [worth[k] for k in constraint.kernels.kind] == [not d for d in descent]
     _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng)
+    _, _, record = row_kernels.kernel_derivatives(constraint.kernels)
+    assert record["library"] is not None or record.get("note")  # compiled, or said why not

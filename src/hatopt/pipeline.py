@@ -27,7 +27,6 @@ from hatopt.checks.active import active_limits
 from hatopt.planners.optimality import optimality_check
 from hatopt.planners.multistart import StartOutcome, best, placed, solve_starts, warm_starts
 from hatopt.planners.refine import solve_refined
-from hatopt.planners.row_kernels import per_row_kernels
 from hatopt.problem import Problem
 from hatopt.task import Task
 
@@ -94,7 +93,7 @@ def path_constraint(task: Task) -> PathConstraint | None:
             constraint = with_descent(task, function, names, CLEARANCE_GUARD_M)
         else:
             constraint = PathConstraint(function, names, CLEARANCE_GUARD_M)
-        return replace(constraint, kernels=per_row_kernels(constraint.function))
+        return replace(constraint, kernels=scene_kernels(task, constraint, len(names)))
     if task.body_proxies is not None and task.body_proxies.pairs:
         from hatopt.body.proxies import clearance_function as body_clearance_function, clearance_kernels
 
@@ -107,6 +106,21 @@ def path_constraint(task: Task) -> PathConstraint | None:
             return body_with_descent(task, function, names, CLEARANCE_GUARD_M, kernels)
         return PathConstraint(function, names, CLEARANCE_GUARD_M, kernels=kernels)
     return None
+
+
+def scene_kernels(task: Task, constraint: PathConstraint, clearance_rows: int):
+    """The kernels of a planar scene's path rows: its first ``clearance_rows`` by kind
+    (``planners.planar_kernels``, compiled once per arm), the rest (the descent) row by row."""
+    import casadi as ca
+
+    from hatopt.checks.geometry import clearance_recipes
+    from hatopt.model.symbolic import SymbolicModel
+    from hatopt.planners.planar_kernels import planar_kernels
+
+    q = ca.SX.sym("q", task.model.nq)
+    extra = ca.Function("extra", [q], [constraint.function(q)[clearance_rows:]])
+    recipes = clearance_recipes(task.model, task.scene, task.hat, target=task.place_on)
+    return planar_kernels(SymbolicModel(task.model), recipes, extra)
 
 
 def baseline_duration(task: Task, goal) -> tuple[float, float | None]:

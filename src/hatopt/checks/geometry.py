@@ -179,20 +179,22 @@ def _relu2(s):
     return 0.5 * s * s * (1 + s / casadi.sqrt(s * s + _eps2()))
 
 
-def sd_lower_bound(x, y, hx: float, hy: float, radius: float):
+def sd_lower_bound(x, y, hx: float, hy: float, radius: float, positive: tuple[bool, bool] | None = None):
     """Smooth lower bound of the signed distance from the point (x, y) (in the body's frame) to
-    the rounded box (hx, hy, radius). CasADi expressions or floats; proof: docs/clearance.md."""
+    the rounded box (hx, hy, radius). CasADi expressions or floats; proof: docs/clearance.md.
+    ``positive``: whether hx and hy are > 0, when they are symbols (``planners.planar_kernels``)."""
     d2 = 0.0
     correction = 0.0
-    for s, h in ((x, hx), (y, hy)):
-        if h > 0:
+    positive = (hx > 0, hy > 0) if positive is None else positive
+    for s, h, h_positive in ((x, hx, positive[0]), (y, hy, positive[1])):
+        if h_positive:
             d2 = d2 + _relu2(s - h) + _relu2(-s - h)
             correction += _eps2() / 2
         else:
             d2 = d2 + s * s
     d2 = d2 - correction
     out = d2 / casadi.sqrt(d2 + correction + _eps2())
-    if hx > 0 and hy > 0:  # a box has an inside; capsules and discs have min(M, 0) = 0 exactly
+    if positive[0] and positive[1]:  # a box has an inside; capsules and discs have min(M, 0) = 0 exactly
         out = out + _min0_below(_max_below(_abs_below(x) - hx, _abs_below(y) - hy))
     return out - radius
 
@@ -306,10 +308,18 @@ class _Placed:
     def world(self, lx: float, ly: float):
         """The body-frame point (lx, ly) in the world; the offsets are folded numerically first so
         that a point fixed in the world (the shoulder) comes out constant."""
+        fx, fy = self.folded(lx, ly)
+        return self.o + self.ex * fx + self.ey * fy
+
+    def folded(self, lx: float, ly: float) -> tuple[float, float]:
+        """The body-frame point (lx, ly) in the body's model frame (numbers)."""
         x, y, ca, sa = self._offset
         fx, fy = x + ca * lx - sa * ly, y + sa * lx + ca * ly
-        fx, fy = (0.0 if abs(fx) < 1e-15 else fx), (0.0 if abs(fy) < 1e-15 else fy)
-        return self.o + self.ex * fx + self.ey * fy
+        return (0.0 if abs(fx) < 1e-15 else fx), (0.0 if abs(fy) < 1e-15 else fy)
+
+    def fixed_numbers(self) -> tuple[float, ...]:
+        """A fixed body's centre and axes in the world, (cx, cy, ux, uy, vx, vy)."""
+        return _floats(self.c, self.u, self.v)
 
     def sd(self, w):
         """sd_lb of the world point w (expression or number) to this body."""
@@ -326,8 +336,43 @@ def _require_planar(model: pin.Model) -> None:
                                   "coal_clearance works in 3-D")
 
 
+@dataclass(frozen=True)
+class RowRecipe:
+    """One smooth clearance row as numbers on a generic form, for ``planners.planar_kernels``:
+    row = sd_lower_bound(x, y, hx, hy, radius) - const, (x, y) the point in the body's frame.
+
+    ``body_moves``: the body rides ``frame`` and the point is fixed in the world (numbers: the
+    body's pose in the frame (fx, fy, cos, sin), the point (wx, wy), 0, 0); otherwise the body is
+    fixed and the point rides ``frame`` (numbers: the body's centre and axes (cx, cy, ux, uy, vx,
+    vy), the point in the frame (fx, fy)); then hx, hy, radius, const. ``box``: hx > 0, hy > 0."""
+
+    frame: str
+    body_moves: bool
+    box: tuple[bool, bool]
+    numbers: tuple[float, ...]
+
+
+def _floats(*vectors) -> tuple[float, ...]:
+    """The entries of numeric CasADi vectors, as floats."""
+    return tuple(float(v) for vector in vectors for v in casadi.DM(vector).full().ravel())
+
+
+def _moving_body_recipe(part: "_Placed", point, const: float) -> RowRecipe:
+    b = part.body
+    fx, fy = part.folded(0.0, 0.0)
+    wx, wy = _floats(point)
+    return RowRecipe(b.frame, True, (b.hx > 0, b.hy > 0),
+                     (fx, fy, part._offset[2], part._offset[3], wx, wy, 0.0, 0.0, b.hx, b.hy, b.radius, const))
+
+
+def _moving_point_recipe(part: "_Placed", obst: "_Placed", lx: float, ly: float, const: float) -> RowRecipe:
+    o = obst.body
+    return RowRecipe(part.body.frame, False, (o.hx > 0, o.hy > 0),
+                     (*obst.fixed_numbers(), *part.folded(lx, ly), o.hx, o.hy, o.radius, const))
+
+
 def _components(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, shared: bool = False,
-                target: str | None = None):
+                target: str | None = None, recipes: list | None = None):
     """All constraint expressions in q with their names (constant ones included).
 
     With a ``target`` (the obstacle the hat is put on) the rows are: the links and the hat's hull
@@ -337,7 +382,9 @@ def _components(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, shared:
     final descent and the exact-target rows during it (``planners.descent``).
     ``shared=False`` leaves out a link's first centre-line point, the previous link's last one
     (same point, same radius: the same constraint); ``True`` keeps it, for per-pair bounds.
+    ``recipes``: a list that gets each row's :class:`RowRecipe`, in the rows' order.
     """
+    recipes = [] if recipes is None else recipes
     placements = {}
 
     def placed(bodies):
@@ -367,19 +414,23 @@ def _components(model: pin.Model, sym, scene: Scene, hat: Hat | None, q, shared:
             if O.kind == "disc":
                 exprs.append(part.sd(obst.c) - O.radius - m)
                 names.append(pair)
+                recipes.append(_moving_body_recipe(part, obst.c, O.radius + m))
                 continue
             if P.kind != "segment":  # (a) P's corners; a segment's ends are its samples
                 for k, (lx, ly) in enumerate(P.vertices()):
                     exprs.append(obst.sd(part.world(lx, ly)) - P.radius - reach)
                     names.append(f"{pair}:{P.vertex_label()}{k + 1}")
+                    recipes.append(_moving_point_recipe(part, obst, lx, ly, P.radius + reach))
             for k, (lx, ly) in enumerate(O.vertices()):  # (b) O's vertices
                 exprs.append(part.sd(obst.world(lx, ly)) - O.radius - m)
                 names.append(f"{pair}:{O.name}.{O.vertex_label()}{k + 1}")
+                recipes.append(_moving_body_recipe(part, obst.world(lx, ly), O.radius + m))
             for j, (lx, ly, d) in enumerate(interior_samples(P.hx, P.hy, P.radius, m)):  # (c) points inside P
                 if j == 0 and P.shares_start and P.kind == "segment" and not shared:
                     continue
                 exprs.append(obst.sd(part.world(lx, ly)) - d - reach)
                 names.append(f"{pair}:s{j}")
+                recipes.append(_moving_point_recipe(part, obst, lx, ly, d + reach))
     return exprs, names
 
 
@@ -389,13 +440,15 @@ _MAX_FUNCTIONS = 32
 
 def _build_function(model, sym, scene, hat, full: bool, target: str | None = None):
     q = casadi.SX.sym("q", model.nq)
-    exprs, names = _components(model, sym, scene, hat, q, shared=full, target=target)
-    keep, kept_names = [], []
-    for e, name in zip(exprs, names):
+    recipes = []
+    exprs, names = _components(model, sym, scene, hat, q, shared=full, target=target, recipes=recipes)
+    keep, kept_names, kept_recipes = [], [], []
+    for e, name, recipe in zip(exprs, names, recipes):
         e = casadi.SX(e)
         if full or casadi.depends_on(e, q):
             keep.append(e)
             kept_names.append(name)
+            kept_recipes.append(recipe)
             continue
         value = float(casadi.evalf(e))
         if value < 0:
@@ -404,10 +457,16 @@ def _build_function(model, sym, scene, hat, full: bool, target: str | None = Non
                              f"obstacle {obstacle!r} is closer than margin_m to a point of {body} that "
                              f"never moves (the shoulder)")
     g = casadi.vertcat(*keep) if keep else casadi.SX(0, 1)
-    return casadi.Function("clearance", [q], [g], ["q"], ["g"]), kept_names
+    return casadi.Function("clearance", [q], [g], ["q"], ["g"]), kept_names, kept_recipes
 
 
 def _cached_function(model, scene, hat, sym, full: bool, target: str | None = None):
+    hit = _cached(model, scene, hat, sym, full, target)
+    return hit[2], list(hit[3])
+
+
+def _cached(model, scene, hat, sym, full: bool, target: str | None = None) -> tuple:
+    """(model, sym, Function, names, recipes), built once per key."""
     from hatopt.model.symbolic import SymbolicModel
 
     _require_planar(model)
@@ -415,11 +474,17 @@ def _cached_function(model, scene, hat, sym, full: bool, target: str | None = No
            target)
     hit = _FUNCTIONS.get(key)
     if hit is None or hit[0] is not model or hit[1] is not sym:
-        f, names = _build_function(model, SymbolicModel(model) if sym is None else sym, scene, hat, full, target)
+        f, names, recipes = _build_function(model, SymbolicModel(model) if sym is None else sym, scene, hat, full,
+                                            target)
         if len(_FUNCTIONS) >= _MAX_FUNCTIONS:
             _FUNCTIONS.pop(next(iter(_FUNCTIONS)))
-        hit = _FUNCTIONS[key] = (model, sym, f, names)
-    return hit[2], list(hit[3])
+        hit = _FUNCTIONS[key] = (model, sym, f, names, recipes)
+    return hit
+
+
+def clearance_recipes(model: pin.Model, scene: Scene, hat: Hat | None, target: str | None = None) -> list[RowRecipe]:
+    """The :class:`RowRecipe` of each row of :func:`clearance_function` (same order)."""
+    return list(_cached(model, scene, hat, None, False, target)[4])
 
 
 def clearance_function(model: pin.Model, scene: Scene, hat: Hat | None, sym=None, target: str | None = None):

@@ -359,7 +359,7 @@ class Transcription:
         if not count or not is_kernel[:count].all():
             return None
         return KernelRows(kernels, rows[:count], nodes[:count], np.arange(self.nodes) * self.per_node,
-                          compile and kernels.compile)
+                          compile and any(kernels.compiled_kinds()))
 
     def inverse_dynamics_rows(self, compile: bool = True):
         """The inverse-dynamics rows as :class:`~hatopt.planners.node_derivatives.NodeRows` (their

@@ -10,9 +10,9 @@ gradient and Hessian in q are generated as C once per robot and hat (cached on d
 them over its imposed (row, node) pairs with the numbers as inputs, and places the results into
 the NLP's Jacobian and Hessian (sums per node) by sparsity casts.
 
-A planar scene's few dozen rows take the same path with one kernel per row and no parameters
-(:func:`per_row_kernels`), interpreted: compiling their 134 functions took 20 s at first use
-(docs/measurements.md, "The planar head problems end to end").
+A planar scene's rows take the same path (``planners.planar_kernels``: a kind per frame and
+shape, the obstacles' and the hat's sizes as parameters, so one library serves every scene on
+an arm); kinds marked not worth compiling (the descent's few rows) stay interpreted.
 """
 
 from __future__ import annotations
@@ -32,14 +32,19 @@ class RowKernels:
     functions: tuple  # SX Functions (q, p) -> a scalar
     kind: np.ndarray  # (K,) int
     params: np.ndarray  # (number of parameters, K)
-    compile: bool = True  # worth compiling (the body's capsule kinds); False: small, interpreted
+    compile: bool | tuple = True  # worth compiling (capsule and planar kinds); False: small, interpreted; or per kind
+
+    def compiled_kinds(self) -> tuple[bool, ...]:
+        """Per kind, whether it is worth compiling."""
+        if isinstance(self.compile, tuple):
+            return self.compile
+        return (bool(self.compile),) * len(self.functions)
 
     @property
     def rows(self) -> int:
         return len(self.kind)
 
 
-COMPILE_PER_ROW = False  # per_row_kernels compiled to C: 8.6 s instead of 10 s a warm hat_3r run, 20 s to compile once
 _DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions by the kernels' serialised form
 
 
@@ -58,25 +63,15 @@ def kernel_derivatives(kernels: RowKernels, compile: bool = True) -> tuple[list,
         gradients.append(ca.Function(f"row_kernel_{i}_grad", [q, p], [d, ca.densify(ca.gradient(d, q))]))
         hessians.append(ca.Function(f"row_kernel_{i}_hess", [q, p, lam], [lam * hessian]))
     record = {"library": None, "compiled_now": False}  # uncompiled by choice: no note
-    if compile:
-        library, record = cached_library(gradients + hessians, "rows")
+    chosen = [i for i, worth in enumerate(kernels.compiled_kinds()) if worth] if compile else []
+    if chosen:
+        library, record = cached_library([gradients[i] for i in chosen] + [hessians[i] for i in chosen], "rows")
         if library is not None:
-            gradients = [ca.external(f.name(), str(library)) for f in gradients]
-            hessians = [ca.external(f.name(), str(library)) for f in hessians]
+            for i in chosen:
+                gradients[i] = ca.external(gradients[i].name(), str(library))
+                hessians[i] = ca.external(hessians[i].name(), str(library))
     _DERIVATIVES[key] = (gradients, hessians, record)
     return gradients, hessians, record
-
-
-def per_row_kernels(function: ca.Function) -> RowKernels:
-    """Every row of ``function`` (an SX Function of one node's q) as its own kernel, without
-    parameters: a planar scene's few dozen clearance and descent rows, differentiated once per
-    process in q alone (3 numbers) instead of once per lazy round in the NLP's thousands of
-    variables (hat_3r: 1-1.3 s a round, eight rounds). Interpreted, not compiled: each is a few
-    dozen operations."""
-    q, p = ca.SX.sym("q", function.size1_in(0)), ca.SX.sym("p", 1)  # p: unused, the kernels' signature
-    rows = ca.vertsplit(function(q))
-    functions = tuple(ca.Function(f"path_row_{r}", [q, p], [row]) for r, row in enumerate(rows))
-    return RowKernels(functions, np.arange(len(rows)), np.zeros((1, len(rows))), compile=COMPILE_PER_ROW)
 
 
 @dataclass
