@@ -82,6 +82,7 @@ TARGETS = {
     "iterations": 45,
     "time_per_iteration_exponent": 1.1,
     "arm_7dof_solve_time_s_N50": 1.0,
+    "arm_7dof_body_solve_time_s_N50": 10.0,  # with the body's clearance rows (issue 12)
 }
 ARM_7DOF_FILE = Path("problems") / "talos_hat.yaml"
 ARM_7DOF_INTERVALS = 50
@@ -511,10 +512,11 @@ def _target_ratios(hat_cases: list[dict], arm: dict, arm_7dof: list[dict], expon
         if p is not None:
             limit = TARGETS["time_per_iteration_exponent"]
             rows.append(_target(f"{path} time/iteration growth ≤ N^{limit:g}", f"hat_3r fit {path}", p, limit))
-    limit = TARGETS["arm_7dof_solve_time_s_N50"]
     for case in arm_7dof:
-        rows.append(_target(f"7-joint arm N={case['intervals']} {case['path']} solve time ≤ {limit:g} s", case["id"],
-                            case["solve_time_s"]["median"], limit))
+        body = case["id"].split("/")[0].endswith("+body")
+        limit = TARGETS["arm_7dof_body_solve_time_s_N50" if body else "arm_7dof_solve_time_s_N50"]
+        rows.append(_target(f"7-joint arm{' with its body' if body else ''} N={case['intervals']} {case['path']} "
+                            f"solve time ≤ {limit:g} s", case["id"], case["solve_time_s"]["median"], limit))
     return rows
 
 
