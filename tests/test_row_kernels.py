@@ -180,5 +180,7 @@ def test_planar_scene_rows_are_kernels_with_the_symbolic_derivatives():
     descent = [name.startswith("descent/") for name in constraint.names]
     assert [worth[k] for k in constraint.kernels.kind] == [not d for d in descent]
     _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng)
+    from hatopt.planners.compiled import find_compiler
+
     _, _, record = row_kernels.kernel_derivatives(constraint.kernels)
-    assert record["library"] is not None or record.get("note")  # compiled, or said why not
+    assert (record["library"] is not None) == (find_compiler() is not None), record  # compiled where it can be

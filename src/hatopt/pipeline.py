@@ -120,6 +120,8 @@ def scene_kernels(task: Task, constraint: PathConstraint, clearance_rows: int):
     q = ca.SX.sym("q", task.model.nq)
     extra = ca.Function("extra", [q], [constraint.function(q)[clearance_rows:]])
     recipes = clearance_recipes(task.model, task.scene, task.hat, target=task.place_on)
+    if len(recipes) != clearance_rows:  # both from one cached build: a mismatch is a bug, not bad input
+        raise RuntimeError(f"{len(recipes)} clearance recipes for {clearance_rows} clearance rows")
     return planar_kernels(SymbolicModel(task.model), recipes, extra)
 
 

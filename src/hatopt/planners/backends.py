@@ -389,7 +389,7 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
     are path rows, each a function of one node's q only (clearance; ``Transcription``), and whose
     ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node; the
     first path rows may be ``kernel_rows`` (``row_kernels.KernelRows``), differentiated by their
-    kernels (compiled for the body's capsule kinds) rather than symbolically.
+    kernels (compiled for the body's capsule kinds and a planar scene's kinds) rather than symbolically.
 
     CasADi would differentiate the whole NLP at once: the Hessian of the Lagrangian by colouring
     its ~60-wide bands, which the path rows then widen too (on talos_hat, 13 ms of build per

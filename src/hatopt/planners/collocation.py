@@ -347,7 +347,7 @@ class Transcription:
 
     def kernel_rows(self, compile: bool = True):
         """The path rows that are kernels (``planners.row_kernels.KernelRows``: the first ones of
-        the path rows, in constraint order; with a planar scene's per-row kernels all of them, in
+        the path rows, in constraint order; with a planar scene's kernels all of them, in
         whatever order the rows are imposed), or None: no kernels, kernel rows not first, or a
         layout whose solver reorders the rows."""
         kernels = getattr(self, "path_kernels", None)

@@ -5,7 +5,8 @@ A scene gives one smooth clearance row per (body, obstacle feature) and node: on
 expensive (5 M instructions; a 14 s build, 60 ms an iteration). Here the NLP carries only
 the rows within ``ACTIVATION_M`` of their bound at the warm start (and at the nodes next to
 them); after the solve every row is evaluated at every node, and rows that the plan violates
-are added and the problem re-solved warm, until none is violated.
+are added and the problem re-solved (warm from the plan, or from the first warm start when the
+plan went deep through rows it did not impose: ``next_round``), until none is violated.
 
 Why the answer is the full problem's: the lazy NLP has fewer constraints, so its feasible set
 contains the full one; a local minimiser of it that satisfies every row (checked at the end)
@@ -28,7 +29,7 @@ REFINED_ACTIVATION_M = 0.01
 NEIGHBOURS = 2  # and the same row at this many nodes either side of each such node
 MAX_ROUNDS = 8  # after this many additions every row is imposed
 VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
-REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan (with_rows)
+REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan, unless the next restarts
 # a round whose plan passes this deep through rows it did not impose (Talos's hand and hat 16 cm
 # into its thigh, falling with gravity) is not a warm start: the next round starts from the first
 # one's. (5 cm instead: Talos's round from its crown 4.7 cm into the torso took 25 iterations
@@ -93,8 +94,9 @@ def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allo
               Q: np.ndarray | None = None) -> PathConstraint:
     """``constraint`` imposing also ``missing`` (and their neighbours, where allowed) and, with
     the configurations ``Q`` of the plan that violated them, every row within ``ACTIVATION_M``
-    of binding there (so that the next round does not cross the body somewhere else nearby);
-    every allowed row after MAX_ROUNDS."""
+    of binding there (so that the next round does not cross the body somewhere else nearby;
+    :func:`next_round` gives no ``Q`` when the next round restarts elsewhere); every allowed row
+    after MAX_ROUNDS."""
     allowed = np.ones_like(constraint.active) if allowed is None else allowed
     if round_ >= MAX_ROUNDS:
         return replace(constraint, active=allowed.copy())

@@ -37,6 +37,8 @@ class RowKernels:
     def compiled_kinds(self) -> tuple[bool, ...]:
         """Per kind, whether it is worth compiling."""
         if isinstance(self.compile, tuple):
+            if len(self.compile) != len(self.functions):
+                raise ValueError(f"{len(self.compile)} compile flags for {len(self.functions)} kernels")
             return self.compile
         return (bool(self.compile),) * len(self.functions)
 
@@ -51,7 +53,7 @@ _DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions b
 def kernel_derivatives(kernels: RowKernels, compile: bool = True) -> tuple[list, list, dict]:
     """Per kind, (q, p) -> (d, dd/dq) and (q, p, lam) -> triu(lam d²d/dq²) (dense upper triangle);
     compiled C from the cache when ``compile`` and a compiler allow it, else the SX functions."""
-    key = (tuple(f.serialize() for f in kernels.functions), compile)
+    key = (tuple(f.serialize() for f in kernels.functions), compile and kernels.compiled_kinds())
     if key in _DERIVATIVES:
         gradients, hessians, record = _DERIVATIVES[key]
         return gradients, hessians, {**record, "compiled_now": False}
