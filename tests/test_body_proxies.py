@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hatopt.body.capsules import Capsule, capsule_distance, fit_capsule, smooth_distance
+from hatopt.body.capsules import Capsule, capsule_distance, fit_capsule, segment_pair_distances, smooth_distance
 from hatopt.body.collision import body_collision
 from hatopt.body.meshes import is_mesh, mesh_arrays
 from hatopt.body.proxies import clearance_function, fit_proxies
@@ -112,6 +112,32 @@ def test_smooth_distance_is_below_coals_capsule_distance_and_close_when_apart():
         if exact > 0:
             gaps.append(exact - smooth)
     assert np.median(gaps) < 1.5e-4 and max(gaps) < 5e-4
+
+
+def test_segment_pair_distances_are_coals_capsule_distances():
+    """The vectorised distances (the pairs overlapping at rest are found with them) against coal
+    one pair at a time: crossing, parallel, collinear and point-like segments included."""
+    rng = np.random.default_rng(11)
+    first, second = [], []
+    for k in range(600):
+        c1 = Capsule(rng.normal(size=3) * 0.15, rng.normal(size=3) * 0.15, 0.05)
+        a = rng.normal(size=3) * 0.15
+        c2 = Capsule(a, rng.normal(size=3) * 0.15, 0.03)
+        if k % 4 == 0:
+            c2 = Capsule(a, a.copy(), 0.04)  # a sphere
+        if k % 5 == 0:  # parallel, side by side or in line
+            c2 = Capsule(c1.a + [0.1, 0.05, 0.0] if k % 10 else 2.5 * c1.b - 1.5 * c1.a,
+                         c1.b + [0.1, 0.05, 0.0] if k % 10 else 3.5 * c1.b - 2.5 * c1.a, 0.03)
+        if k % 7 == 0:
+            c1 = Capsule(c1.a, c1.a.copy(), 0.02)  # a sphere on the first side
+        first.append(c1)
+        second.append(c2)
+    ends = [np.array([getattr(c, end) for c in side]) for side in (first, second) for end in ("a", "b")]
+    radii = np.array([c.radius for c in first]) + np.array([c.radius for c in second])
+    ours = segment_pair_distances(*ends) - radii
+    reference = np.array([capsule_distance(c1, c2) for c1, c2 in zip(first, second)])
+    assert (ours < 0).sum() > 50 and (ours > 0.05).sum() > 50  # overlapping and apart both checked
+    np.testing.assert_allclose(ours, reference, rtol=0, atol=1e-9)
 
 
 def test_clearance_function_is_below_coals_mesh_distance_at_random_configurations(fitted):

@@ -196,6 +196,29 @@ def fit_capsule(centres: np.ndarray, radii: np.ndarray | None = None) -> Capsule
     return Capsule(c + lo * u, c + hi * u, R * (1 + 1e-9) + 1e-9)
 
 
+def segment_pair_distances(a1: np.ndarray, b1: np.ndarray, a2: np.ndarray, b2: np.ndarray) -> np.ndarray:
+    """Distances between the segments [a1_i, b1_i] and [a2_i, b2_i] ((n, 3) arrays; a == b is a
+    point), all at once: the closest points by Ericson's clamped solution (Real-Time Collision
+    Detection, 5.1.9). Thousands of capsule pairs in milliseconds, where coal one pair at a time
+    (:func:`capsule_distance`, the checks' reference) takes 0.6 ms a pair."""
+    d1, d2, r = b1 - a1, b2 - a2, a1 - a2
+    a, e, f = (np.einsum("ij,ij->i", x, y) for x, y in ((d1, d1), (d2, d2), (d2, r)))
+    c, b = np.einsum("ij,ij->i", d1, r), np.einsum("ij,ij->i", d1, d2)
+    tiny = 1e-18
+    point1, point2 = a <= tiny, e <= tiny
+    safe_a, safe_e = np.where(point1, 1.0, a), np.where(point2, 1.0, e)
+    denom = a * e - b * b
+    s = np.where(denom > tiny * np.maximum(a * e, tiny), np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0, 1), 0.0)
+    t = (b * s + f) / safe_e
+    s = np.where(t < 0, np.clip(-c / safe_a, 0, 1), np.where(t > 1, np.clip((b - c) / safe_a, 0, 1), s))
+    t = np.clip(t, 0, 1)
+    # one of the segments a point: the other's parameter alone
+    s = np.where(point1, 0.0, np.where(point2, np.clip(-c / safe_a, 0, 1), s))
+    t = np.where(point1, np.where(point2, 0.0, np.clip(f / safe_e, 0, 1)), np.where(point2, 0.0, t))
+    gap = (a1 + s[:, None] * d1) - (a2 + t[:, None] * d2)
+    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
+
+
 def capsule_distance(c1: Capsule, c2: Capsule) -> float:
     """Exact signed distance between two capsules (coal), for checks."""
     shapes, transforms = [], []

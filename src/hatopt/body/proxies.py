@@ -34,7 +34,8 @@ import numpy as np
 import pinocchio as pin
 
 from hatopt.model.symbolic import SymbolicModel
-from hatopt.body.capsules import Capsule, capsule_distance, contains, fit_capsule, segment_distance, smooth_distance
+from hatopt.body.capsules import (Capsule, capsule_distance, contains, fit_capsule, segment_distance,
+                                  segment_pair_distances, smooth_distance)
 from hatopt.body.collision import REVOLUTE_JOINTS, BodyCollision, _set_pairs
 from hatopt.body.meshes import enclosing_points, hull_of, is_mesh
 
@@ -113,6 +114,16 @@ class ProxySet:
         """Exact signed distance (coal) of every capsule pair at q."""
         world = self.placed(q)
         return np.array([capsule_distance(world[a], world[b]) for a, b in self.pairs])
+
+    def distances(self, q) -> np.ndarray:
+        """The same signed distances as :meth:`exact`, all pairs at once (``capsules.segment_pair_distances``)."""
+        world = self.placed(q)
+        if not self.pairs:
+            return np.zeros(0)
+        first, second = ([world[i] for i in side] for side in zip(*self.pairs))
+        ends = [np.array([getattr(c, end) for c in side]) for side in (first, second) for end in ("a", "b")]
+        radii = np.array([c.radius for c in first]) + np.array([c.radius for c in second])
+        return segment_pair_distances(*ends) - radii
 
     def summary(self) -> list[str]:
         lines = []
@@ -493,7 +504,7 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
                 if (a, b) not in candidate:
                     candidate.append((a, b))
     result = ProxySet(collision, proxies, bodies, candidate, np.zeros(len(candidate)))
-    rest = result.exact(collision.q_ref)
+    rest = result.distances(collision.q_ref)
     keep = rest > rest_tolerance_m
     result.overlapping_at_rest = [(f"{proxies[a].name}/{proxies[b].name}", float(d))
                                   for (a, b), d, k in zip(candidate, rest, keep) if not k]
