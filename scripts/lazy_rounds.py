@@ -45,8 +45,8 @@ def logged_solve(nlp, *args, **kwargs):
     return sol
 
 
-def logged_deepest(constraint, Q, missing):
-    depth = deepest(constraint, Q, missing)
+def logged_deepest(constraint, values, missing):
+    depth = deepest(constraint, values, missing)
     print(f"        through rows not imposed: {depth * 1000:.1f} mm deep, {int(missing.sum())} (row, node) pairs",
           flush=True)
     return depth

@@ -102,10 +102,10 @@ def test_a_round_that_violates_rows_also_imposes_the_rows_near_binding_at_its_pl
     function = ca.Function("d", [q], [ca.vertcat(q, 1 - q, 10 + q)])
     constraint = PathConstraint(function, ["a", "b", "c"], 0.0, active=np.zeros((3, 9), bool))
     Q = np.linspace(-0.01, 0.5, 9)[None, :]  # row a violated at node 0; b near binding nowhere
-    missing = lazy.missing_rows(constraint, Q, np.ones((3, 9), bool))
+    missing = lazy.missing_rows(constraint, constraint.values(Q), np.ones((3, 9), bool))
     assert missing[0, 0] and missing.sum() == 1
     plain = lazy.with_rows(constraint, missing, 1).active
-    near = lazy.with_rows(constraint, missing, 1, Q=Q).active
+    near = lazy.with_rows(constraint, missing, 1, values=constraint.values(Q)).active
     assert plain.sum() == lazy.NEIGHBOURS + 1
     within = Q[0] < lazy.ACTIVATION_M  # row a within the activation distance at these nodes
     assert near[0].sum() >= within.sum() and not near[2].any()
@@ -125,14 +125,14 @@ def test_a_round_deep_through_the_body_restarts_without_the_rows_near_its_plan()
         Q = np.full((1, 12), 1.0)
         Q[0, 0] = -depth  # a violated at node 0 (b too when deeper than 1 cm); c never near
         Q[0, 6] = 0.02  # a and b near binding at node 6, not violated
-        missing = lazy.missing_rows(constraint, Q, allowed)
+        missing = lazy.missing_rows(constraint, constraint.values(Q), allowed)
         nearby = function(ca.DM(Q)).full() < lazy.ACTIVATION_M
-        nxt, restart = lazy.next_round(constraint, Q, missing, 1, allowed)
+        nxt, restart = lazy.next_round(constraint, constraint.values(Q), missing, 1, allowed)
         assert restart == restarts
         assert (nxt.active == lazy.dilate(missing if restarts else missing | nearby)).all()
         assert bool(nxt.active[:2, 6].all()) == (not restarts)  # the rows near binding at the plan: unless restarting
         assert not nxt.active[2].any()
-    assert lazy.next_round(constraint, Q, missing, lazy.MAX_ROUNDS, allowed)[0].active.all()  # then every row
+    assert lazy.next_round(constraint, constraint.values(Q), missing, lazy.MAX_ROUNDS, allowed)[0].active.all()  # then every row
 
 
 def test_joint_ranges_are_imposed_from_the_start_and_a_deep_round_is_measured():
@@ -149,8 +149,8 @@ def test_joint_ranges_are_imposed_from_the_start_and_a_deep_round_is_measured():
     assert first.active[0].tolist() == [False, True, True, True]  # the clearance near binding (+2 neighbours)
     missing = np.zeros((2, 4), bool)
     missing[0, 3] = True
-    assert lazy.deepest(first, Q, missing) == pytest.approx(0.5)
-    assert lazy.deepest(first, Q, np.zeros((2, 4), bool)) == 0.0
+    assert lazy.deepest(first, first.values(Q), missing) == pytest.approx(0.5)
+    assert lazy.deepest(first, first.values(Q), np.zeros((2, 4), bool)) == 0.0
 
 
 def test_a_row_whose_window_starts_later_is_forced_one_that_ends_early_is_lazy():

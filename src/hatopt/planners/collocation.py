@@ -723,14 +723,15 @@ def transcribe_and_solve(
         trajectory = nlp.trajectory(sol.x)
         if not (lazy or lazy_limits) or not sol.success:
             break
-        Q = trajectory.sample(nlp.node_times(trajectory.duration))["q"].T if lazy else None
-        missing = rows.missing_rows(constraint, Q, allowed) if lazy else np.zeros(0, bool)
+        # every row at every node of the plan, once (planners.lazy)
+        values = constraint.values(trajectory.sample(nlp.node_times(trajectory.duration))["q"].T) if lazy else None
+        missing = rows.missing_rows(constraint, values, allowed) if lazy else np.zeros(0, bool)
         broken = hull.hull_violations(task.model, scheme, trajectory) if lazy_limits else None
         if not missing.any() and not (lazy_limits and hull.missing(mask, broken)):
             break
         restart = False  # from the first round's warm start instead of this plan (planners.lazy)
         if missing.any():
-            constraint, restart = rows.next_round(constraint, Q, missing, round_, allowed)
+            constraint, restart = rows.next_round(constraint, values, missing, round_, allowed)
         if lazy_limits:
             mask = hull.with_intervals(mask, broken, round_)
         warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()

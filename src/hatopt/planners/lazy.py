@@ -60,24 +60,27 @@ def initial_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray,
     return replace(constraint, active=active)
 
 
-def deepest(constraint: PathConstraint, Q: np.ndarray, missing: np.ndarray) -> float:
-    """How far below its bound the worst of the ``missing`` rows is at ``Q`` (0 if none)."""
+# The functions below take a plan's ``values``: every row at every node of the plan,
+# ``constraint.values(Q)`` (rows x nodes), evaluated once a round by the caller (on Talos 0.4 s).
+
+
+def deepest(constraint: PathConstraint, values: np.ndarray, missing: np.ndarray) -> float:
+    """How far below its bound the worst of the ``missing`` rows is in the plan (0 if none)."""
     if not missing.any():
         return 0.0
-    gap = constraint.lower_per_row[:, None] - constraint.values(Q)
+    gap = constraint.lower_per_row[:, None] - values
     return float(np.max(gap[missing]))
 
 
-def missing_rows(constraint: PathConstraint, Q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
-    """The allowed (row, node) pairs violated at ``Q`` that ``constraint`` does not impose."""
-    values = constraint.values(Q)
+def missing_rows(constraint: PathConstraint, values: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """The allowed (row, node) pairs the plan violates that ``constraint`` does not impose."""
     return (values < constraint.lower_per_row[:, None] - VIOLATION_TOL_M) & allowed & ~constraint.active
 
 
-def next_round(constraint: PathConstraint, Q: np.ndarray, missing: np.ndarray, round_: int,
+def next_round(constraint: PathConstraint, values: np.ndarray, missing: np.ndarray, round_: int,
                allowed: np.ndarray) -> tuple[PathConstraint, bool]:
-    """The rows of the round after one whose plan ``Q`` violated the ``missing`` rows, and
-    whether that round restarts from the first round's warm start (True) or from ``Q``.
+    """The rows of the round after one whose plan (its rows' ``values``) violated the ``missing``
+    rows, and whether that round restarts from the first round's warm start (True) or from the plan.
 
     A plan that passes more than :data:`RESTART_DEPTH_M` through rows it did not impose is no
     warm start (Talos's hand 16 cm into its thigh: the next round, started there, ended at the
@@ -85,20 +88,19 @@ def next_round(constraint: PathConstraint, Q: np.ndarray, missing: np.ndarray, r
     the rows near binding at the abandoned plan, which the next round does not start from (on
     talos_hat 5700 rows more, which doubled the cost of every later iteration; g1_hat's solves
     took 832 iterations, 210 s, with them and 717, 135 s without). Continuing from
-    ``Q``, the rows near binding there are added too (:func:`with_rows`)."""
-    restart = deepest(constraint, Q, missing) > RESTART_DEPTH_M
-    return with_rows(constraint, missing, round_, allowed, None if restart or not REACTIVATE else Q), restart
+    the plan, the rows near binding there are added too (:func:`with_rows`)."""
+    restart = deepest(constraint, values, missing) > RESTART_DEPTH_M
+    return with_rows(constraint, missing, round_, allowed, None if restart or not REACTIVATE else values), restart
 
 
 def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None,
-              Q: np.ndarray | None = None) -> PathConstraint:
+              values: np.ndarray | None = None) -> PathConstraint:
     """``constraint`` imposing also ``missing`` (and their neighbours, where allowed) and, with
-    the configurations ``Q`` of the plan that violated them, every row within ``ACTIVATION_M``
-    of binding there (so that the next round does not cross the body somewhere else nearby;
-    :func:`next_round` gives no ``Q`` when the next round restarts elsewhere); every allowed row
-    after MAX_ROUNDS."""
+    the ``values`` of the plan that violated them, every row within ``ACTIVATION_M`` of binding
+    there (so that the next round does not cross the body somewhere else nearby; :func:`next_round`
+    gives no ``values`` when the next round restarts elsewhere); every allowed row after MAX_ROUNDS."""
     allowed = np.ones_like(constraint.active) if allowed is None else allowed
     if round_ >= MAX_ROUNDS:
         return replace(constraint, active=allowed.copy())
-    added = missing if Q is None else missing | (constraint.values(Q) < constraint.lower_per_row[:, None] + ACTIVATION_M)
+    added = missing if values is None else missing | (values < constraint.lower_per_row[:, None] + ACTIVATION_M)
     return replace(constraint, active=constraint.active | (dilate(added) & allowed))
