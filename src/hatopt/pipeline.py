@@ -110,7 +110,8 @@ def path_constraint(task: Task) -> PathConstraint | None:
 
 def scene_kernels(task: Task, constraint: PathConstraint, clearance_rows: int):
     """The kernels of a planar scene's path rows: its first ``clearance_rows`` by kind
-    (``planners.planar_kernels``, compiled once per arm), the rest (the descent) row by row."""
+    (``planners.planar_kernels``, compiled once per arm and set of kinds), the rest (the descent)
+    row by row."""
     import casadi as ca
 
     from hatopt.checks.geometry import clearance_recipes

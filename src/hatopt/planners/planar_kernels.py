@@ -1,4 +1,4 @@
-"""A planar scene's clearance rows as a few compiled kernels, shared by every scene and hat.
+"""A planar scene's clearance rows as a few compiled kernels, shared by scenes with the same kinds.
 
 Every smooth clearance row of ``checks.geometry`` is the same formula with other numbers: the
 smooth signed distance of a point to a rounded box, one of the two riding a frame of the arm

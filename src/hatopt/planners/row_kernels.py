@@ -11,8 +11,9 @@ them over its imposed (row, node) pairs with the numbers as inputs, and places t
 the NLP's Jacobian and Hessian (sums per node) by sparsity casts.
 
 A planar scene's rows take the same path (``planners.planar_kernels``: a kind per frame and
-shape, the obstacles' and the hat's sizes as parameters, so one library serves every scene on
-an arm); kinds marked not worth compiling (the descent's few rows) stay interpreted.
+shape, the obstacles' and the hat's sizes as parameters, so one library serves the scenes of an
+arm with the same kinds); kinds marked not worth compiling (the descent's few rows) stay
+interpreted.
 """
 
 from __future__ import annotations
