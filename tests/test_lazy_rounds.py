@@ -135,6 +135,28 @@ def test_a_round_deep_through_the_body_restarts_without_the_rows_near_its_plan()
     assert lazy.next_round(constraint, constraint.values(Q), missing, lazy.MAX_ROUNDS, allowed)[0].active.all()  # then every row
 
 
+def test_a_plan_between_the_restart_and_race_depths_gives_both_rounds_when_racing():
+    """Shallower than RESTART_DEPTH_M: continue; between it and RACE_DEPTH_M, with ``race``, the
+    restart (first: it wins ties) and the continuation, whose rows are next_round's for each;
+    deeper, or without ``race``, the restart alone."""
+    q = ca.SX.sym("q", 1)
+    function = ca.Function("d", [q], [ca.vertcat(q, 10 + q)])
+    constraint = PathConstraint(function, ["a", "c"], 0.0, active=np.zeros((2, 12), bool))
+    allowed = np.ones((2, 12), bool)
+    between = (lazy.RESTART_DEPTH_M + lazy.RACE_DEPTH_M) / 2
+    for depth, racing, expected in ((0.5 * lazy.RESTART_DEPTH_M, True, [False]), (between, True, [True, False]),
+                                    (between, False, [True]), (2 * lazy.RACE_DEPTH_M, True, [True])):
+        Q = np.full((1, 12), 1.0)
+        Q[0, 0], Q[0, 6] = -depth, 0.02  # row a violated at node 0, near binding at node 6
+        values = constraint.values(Q)
+        missing = lazy.missing_rows(constraint, values, allowed)
+        rounds = lazy.next_rounds(constraint, values, missing, 1, allowed, race=racing)
+        assert [restart for _, restart in rounds] == expected, (depth, racing)
+        for rows, restart in rounds:  # the rows near binding at the plan only when continuing from it
+            assert bool(rows.active[0, 6]) == (not restart)
+            assert rows.active[0, 0] and not rows.active[1].any()
+
+
 def test_joint_ranges_are_imposed_from_the_start_and_a_deep_round_is_measured():
     """Rows named ``range:`` (body.proxies' joint ranges, linear and cheap) are imposed at every
     node however far from binding; ``deepest`` is the worst gap of the rows a round missed (what

@@ -31,12 +31,19 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Callable
 
 _JOBS: dict = {}  # name -> job, read by the forked workers (set before they fork)
+_IN_WORKER = False  # set in each forked worker (see in_worker)
 
 
 def forkable() -> bool:
     """Whether this process may fork workers: on Linux, on the main thread, not daemonic."""
     return (sys.platform.startswith("linux") and threading.current_thread() is threading.main_thread()
             and not multiprocessing.current_process().daemon)
+
+
+def in_worker() -> bool:
+    """Whether this process is one of :func:`run_jobs`' forked workers (whose siblings have the
+    other cores: it forks no workers of its own for work that only pays on a free core)."""
+    return _IN_WORKER
 
 
 def worker_count(jobs: int, most: int | None = None) -> int:
@@ -68,6 +75,8 @@ def _worker_start(parent: int) -> None:
     workers, and they would live on holding its stdout and its half-written folder: the kernel
     sends them SIGKILL); Ctrl-C is the parent's to handle (it stops the workers); SIGTERM ends a
     worker as it would any process, not through the parent's handler."""
+    global _IN_WORKER
+    _IN_WORKER = True
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # the parent died before prctl took effect

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from hatopt.planners import race
 from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
@@ -667,6 +668,40 @@ def carried_multipliers(old: "Transcription", solution: NlpSolution, new: "Trans
     return solution.lam_x, lam_g0
 
 
+def _prepare_round(task: Task, scheme: Scheme, fractions: np.ndarray, mask, backend, options: dict, solver,
+                   lazy: bool, constraint, warm_start: Trajectory, scales, previous):
+    """One round's NLP and the call that solves it (``solve(on_iteration)``): warm-started from
+    ``previous`` (the last round's NLP and solution) with its multipliers when the rows are lazy."""
+    nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
+    multipliers, round_options = None, options
+    if previous is not None and backend.name == "ipopt" and lazy and LAZY_WARM_START:
+        multipliers = carried_multipliers(*previous, nlp)
+        round_options = {**LAZY_WARM_START, **options}  # the file's own options win
+    # lazy limits alone: each re-solve starts from the defaults (the adaptive barrier); the small
+    # barrier of LAZY_WARM_START stopped short of the optimum on the harder 3R variant (0.9 %
+    # above it, tests/test_lazy_limits.py)
+
+    def solve(on_iteration):
+        return solve_nlp(nlp, backend, solver.max_iter, round_options, on_iteration, solver.compile, multipliers)
+    return nlp, solve
+
+
+def _race(prepared: list, round_: int, restarts: list[bool]) -> tuple[int, NlpSolution, dict]:
+    """Solve the round's candidates side by side (``planners.race``; ``restarts``: which of them
+    restart from the first warm start): the winner's index and solution (the first candidate's
+    when none converged), and what the race did, for ``CollocationResult.clearance_rows``."""
+    from hatopt.pipeline import stage
+
+    stage(f"lazy round {round_}: restarting and continuing side by side")
+    began = time.perf_counter()
+    outcome = race.run([solve for _, solve in prepared])
+    index = outcome.winner if outcome.winner is not None else 0
+    names = ["restarted" if restart else "continued" for restart in restarts]
+    record = {"round": round_, "kept": names[index], "iterations": dict(zip(names, outcome.iterations)),
+              "wall_s": time.perf_counter() - began}
+    return index, outcome.solutions[index], record
+
+
 def transcribe_and_solve(
     task: Task,
     warm_start: Trajectory,
@@ -704,21 +739,26 @@ def transcribe_and_solve(
     else:
         mask = None
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
-    previous = None  # the last round's NLP and solution, whose multipliers warm-start the next
     first = (warm_start, scales)  # where a round restarts when the last one went through the body
+    # the next round's candidates: (rows, warm start, scales, the last round's NLP and solution
+    # whose multipliers warm-start it); two when a race between restarting and continuing is run
+    candidates, restarts = [(constraint, warm_start, scales, None)], [True]
+    races = []
     for round_ in range(1, 100):
-        nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
+        prepared = [_prepare_round(task, scheme, fractions, mask, backend, options, solver, lazy, *candidate)
+                    for candidate in candidates]
         spent["build"] += time.perf_counter() - t_build
-        multipliers, round_options = None, options
-        if previous is not None and backend.name == "ipopt" and lazy and LAZY_WARM_START:
-            multipliers = carried_multipliers(*previous, nlp)
-            round_options = {**LAZY_WARM_START, **options}  # the file's own options win
-        # lazy limits alone: each re-solve starts from the defaults (the adaptive barrier); the small
-        # barrier of LAZY_WARM_START stopped short of the optimum on the harder 3R variant (0.9 %
-        # above it, tests/test_lazy_limits.py)
-        sol = solve_nlp(nlp, backend, solver.max_iter, round_options, on_iteration, solver.compile, multipliers)
-        spent["build"] += sol.build_time_s
-        spent["solve"] += sol.solve_time_s
+        if len(prepared) == 1:
+            (nlp, solve), constraint = prepared[0], candidates[0][0]
+            sol = solve(on_iteration)
+            spent["build"] += sol.build_time_s
+            spent["solve"] += sol.solve_time_s
+        else:
+            index, sol, record = _race(prepared, round_, restarts)
+            races.append(record)
+            nlp, constraint = prepared[index][0], candidates[index][0]
+            spent["build"] += sol.build_time_s
+            spent["solve"] += record["wall_s"] - sol.build_time_s  # the race's wall time, not one entrant's
         spent["iterations"] += sol.iterations
         trajectory = nlp.trajectory(sol.x)
         if not (lazy or lazy_limits) or not sol.success:
@@ -729,15 +769,15 @@ def transcribe_and_solve(
         broken = hull.hull_violations(task.model, scheme, trajectory) if lazy_limits else None
         if not missing.any() and not (lazy_limits and hull.missing(mask, broken)):
             break
-        restart = False  # from the first round's warm start instead of this plan (planners.lazy)
-        if missing.any():
-            constraint, restart = rows.next_round(constraint, values, missing, round_, allowed)
         if lazy_limits:
             mask = hull.with_intervals(mask, broken, round_)
-        warm_start, scales, t_build = trajectory, nlp.scales, time.perf_counter()
-        previous = (nlp, sol)
-        if restart:
-            (warm_start, scales), previous = first, None
+        t_build = time.perf_counter()
+        # restart from the first round's warm start instead of this plan (planners.lazy), or race both
+        choices = rows.next_rounds(constraint, values, missing, round_, allowed, race=race.available()) \
+            if missing.any() else [(constraint, False)]
+        candidates = [(rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol))
+                      for rows_, restart in choices]
+        restarts = [restart for _, restart in choices]
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6, sol.x)
@@ -750,7 +790,7 @@ def transcribe_and_solve(
         scales=nlp.scales,
         clearance_rows=None if constraint is None else {
             "imposed": int(constraint.active.sum()) if constraint.active is not None else len(constraint.names) * nlp.nodes,
-            "total": len(constraint.names) * nlp.nodes, "solves": round_},
+            "total": len(constraint.names) * nlp.nodes, "solves": round_, **({"races": races} if races else {})},
         limit_rows=None if not lazy_limits else {**hull.counts(mask, nlp.N), "solves": round_},
         terms=nlp.term_values(sol.x),
     )

@@ -6,7 +6,8 @@ expensive (5 M instructions; a 14 s build, 60 ms an iteration). Here the NLP car
 the rows within ``ACTIVATION_M`` of their bound at the warm start (and at the nodes next to
 them); after the solve every row is evaluated at every node, and rows that the plan violates
 are added and the problem re-solved (warm from the plan, or from the first warm start when the
-plan went deep through rows it did not impose: ``next_round``), until none is violated.
+plan went deep through rows it did not impose, or both side by side in between: ``next_rounds``,
+``planners.race``), until none is violated.
 
 Why the answer is the full problem's: the lazy NLP has fewer constraints, so its feasible set
 contains the full one; a local minimiser of it that satisfies every row (checked at the end)
@@ -32,9 +33,15 @@ VIOLATION_TOL_M = 1e-6  # a row counts as violated below lower - this
 REACTIVATE = True  # a round that violates rows also imposes the rows near binding at its plan, unless the next restarts
 # a round whose plan passes this deep through rows it did not impose (Talos's hand and hat 16 cm
 # into its thigh, falling with gravity) is not a warm start: the next round starts from the first
-# one's. (5 cm instead: Talos's round from its crown 4.7 cm into the torso took 25 iterations
-# warm instead of 62 restarted, but hat_3r's first start 77 instead of 53; docs/body-collision.md)
+# one's (or, up to RACE_DEPTH_M, races that restart against continuing from the plan)
 RESTART_DEPTH_M = 0.02
+# between RESTART_DEPTH_M and this neither rule wins everywhere (Talos's round from its crown 4.7
+# cm into the torso: 22 iterations continuing, 55 restarting; hat_3r's first start 3-5 cm deep:
+# 51 continuing, 27 restarting), so both run side by side when two cores are free (planners.race:
+# the one converging in fewer iterations is kept). Deeper, racing costs more than it saves (Talos
+# 16 cm into its thigh: the restart won, 53 to 54 iterations, but the race took 12.2 s, the
+# restart alone 5-6 s: the continuation, with every row near its plan, slowed it down)
+RACE_DEPTH_M = 0.05
 ALWAYS_PREFIX = "range:"  # rows imposed at every node from the start (body.proxies' joint ranges)
 
 
@@ -89,8 +96,20 @@ def next_round(constraint: PathConstraint, values: np.ndarray, missing: np.ndarr
     talos_hat 5700 rows more, which doubled the cost of every later iteration; g1_hat's solves
     took 832 iterations, 210 s, with them and 717, 135 s without). Continuing from
     the plan, the rows near binding there are added too (:func:`with_rows`)."""
-    restart = deepest(constraint, values, missing) > RESTART_DEPTH_M
-    return with_rows(constraint, missing, round_, allowed, None if restart or not REACTIVATE else values), restart
+    return next_rounds(constraint, values, missing, round_, allowed)[0]
+
+
+def next_rounds(constraint: PathConstraint, values: np.ndarray, missing: np.ndarray, round_: int,
+                allowed: np.ndarray, race: bool = False) -> list[tuple[PathConstraint, bool]]:
+    """:func:`next_round`'s choice as a list of ``(rows, restart)``; with ``race``, a plan between
+    :data:`RESTART_DEPTH_M` and :data:`RACE_DEPTH_M` deep gives both: the restart first (it wins
+    ties), then the continuation, to be solved side by side (``planners.race``)."""
+    depth = deepest(constraint, values, missing)
+    carry_on = (with_rows(constraint, missing, round_, allowed, values if REACTIVATE else None), False)
+    if depth <= RESTART_DEPTH_M:
+        return [carry_on]
+    restart = (with_rows(constraint, missing, round_, allowed, None), True)
+    return [restart, carry_on] if race and depth <= RACE_DEPTH_M else [restart]
 
 
 def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None,
