@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hatopt.planners import race
+from hatopt.planners import mesh_duals, race
 from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
@@ -144,6 +144,7 @@ class CollocationResult:
     terms: dict = field(default_factory=dict)  # per cost term at the plan: value, weight, scale, share (term_values)
     clearance_rows: dict | None = None  # lazy clearance: rows imposed, rows in all, solves (planners.lazy)
     limit_rows: dict | None = None  # lazy between-node limits: intervals imposed, in all, solves (planners.lazy_limits)
+    duals: object = None  # planners.mesh_duals.DualPoint: the multipliers, to warm-start a refined mesh
 
     success = property(lambda self: self.solution.success)
     status = property(lambda self: self.solution.status)
@@ -559,6 +560,10 @@ class Transcription:
             keys += [(ident, r, int(columns[c])) for c in range(cols) for r in range(rows)]
         return keys
 
+    def constraint_columns(self) -> list[str]:
+        """Per entry of :meth:`constraint_keys`, whether its column is a node or an interval."""
+        return [block.columns for block in self.blocks for _ in range(block.size)]
+
     def stage_form(self):
         """The stagewise NLP as Fatrop needs it (see ``layouts.Stagewise.stage_form``)."""
         if isinstance(self.layout, Plain):
@@ -660,6 +665,15 @@ LAZY_WARM_START = {
 }
 
 
+# a refined mesh's first round starts from the coarser mesh's multipliers (planners.mesh_duals),
+# the slacks and multipliers kept 1e-5 off their bounds: with LAZY_WARM_START's 1e-9 hat_3r_head's
+# refined mesh took 47 iterations to another local optimum (19 cold), with 1e-5 12 to the same one
+# (hat_3r 41 -> 13 over two meshes, talos_hat 22 -> 10, hat_3r_min_time 60 -> 64; docs/measurements.md)
+MESH_WARM_START = {**LAZY_WARM_START, **{option: 1e-5 for option in (
+    "warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push", "warm_start_slack_bound_frac",
+    "warm_start_mult_bound_push")}}
+
+
 def carried_multipliers(old: "Transcription", solution: NlpSolution, new: "Transcription") -> tuple:
     """``(lam_x0, lam_g0)`` for ``new`` from ``old``'s solution: the same variables, and each
     constraint's multiplier where ``old`` had that constraint (zero for rows added since)."""
@@ -669,14 +683,19 @@ def carried_multipliers(old: "Transcription", solution: NlpSolution, new: "Trans
 
 
 def _prepare_round(task: Task, scheme: Scheme, fractions: np.ndarray, mask, backend, options: dict, solver,
-                   lazy: bool, constraint, warm_start: Trajectory, scales, previous):
+                   lazy: bool, duals, constraint, warm_start: Trajectory, scales, previous):
     """One round's NLP and the call that solves it (``solve(on_iteration)``): warm-started from
-    ``previous`` (the last round's NLP and solution) with its multipliers when the rows are lazy."""
+    ``previous`` (the last round's NLP and solution) with its multipliers when the rows are lazy,
+    or, in a first round, from ``duals`` (another mesh's solution, ``planners.mesh_duals``)."""
     nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
     multipliers, round_options = None, options
     if previous is not None and backend.name == "ipopt" and lazy and LAZY_WARM_START:
         multipliers = carried_multipliers(*previous, nlp)
         round_options = {**LAZY_WARM_START, **options}  # the file's own options win
+    elif previous is None and duals is not None and backend.name == "ipopt" and isinstance(nlp.layout, Plain) \
+            and MESH_WARM_START:
+        multipliers = mesh_duals.carried(duals, nlp)
+        round_options = {**MESH_WARM_START, **options}
     # lazy limits alone: each re-solve starts from the defaults (the adaptive barrier); the small
     # barrier of LAZY_WARM_START stopped short of the optimum on the harder 3R variant (0.9 %
     # above it, tests/test_lazy_limits.py)
@@ -710,6 +729,7 @@ def transcribe_and_solve(
     path_constraint: PathConstraint | None = None,
     scales: dict | None = None,
     refined: bool = False,
+    duals=None,
 ) -> CollocationResult:
     """Build the collocation NLP of ``task`` (scheme, mesh and solver from its file) and solve it.
 
@@ -745,7 +765,7 @@ def transcribe_and_solve(
     candidates, restarts = [(constraint, warm_start, scales, None)], [True]
     races = []
     for round_ in range(1, 100):
-        prepared = [_prepare_round(task, scheme, fractions, mask, backend, options, solver, lazy, *candidate)
+        prepared = [_prepare_round(task, scheme, fractions, mask, backend, options, solver, lazy, duals, *candidate)
                     for candidate in candidates]
         spent["build"] += time.perf_counter() - t_build
         if len(prepared) == 1:
@@ -793,4 +813,6 @@ def transcribe_and_solve(
             "total": len(constraint.names) * nlp.nodes, "solves": round_, **({"races": races} if races else {})},
         limit_rows=None if not lazy_limits else {**hull.counts(mask, nlp.N), "solves": round_},
         terms=nlp.term_values(sol.x),
+        duals=mesh_duals.dual_point(nlp, sol) if backend.name == "ipopt" and isinstance(nlp.layout, Plain)
+        and sol.lam_x is not None else None,
     )

@@ -46,6 +46,7 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
     fractions = np.full(n, 1.0 / n)
     history = []
     guess, scales = warm_start, (first.scales if first is not None else None)
+    duals = None
     for round_ in range(max_rounds + 1):
         # later rounds start next to their optimum, which Ipopt's adaptive barrier update (the
         # default) takes as it is; the monotone one begins at mu_init 0.1 and wanders off it (on
@@ -54,8 +55,9 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
             result = first
         else:
             result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales,
-                                          refined=round_ > 0)
+                                          refined=round_ > 0, duals=duals)
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
+        duals = result.duals  # and starts from the last mesh's multipliers (planners.mesh_duals)
         estimate = worst_interval_gaps(model, result.trajectory,
                                        replay_step(result.trajectory.duration, task.problem.verify))
         history.append({"round": round_, "intervals": len(fractions), "max_estimate": float(estimate.max()),
