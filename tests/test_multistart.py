@@ -206,3 +206,26 @@ def test_a_worker_that_dies_is_a_failed_start_not_a_failed_run(monkeypatch):
     monkeypatch.setattr(multistart, "_solve_one", lambda *args: os._exit(3))  # in the worker: it dies
     outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, {}, parallel=True)
     assert all(o.result is None and o.summary()["status"].startswith("failed: BrokenProcessPool") for o in outcomes)
+
+
+@pytest.mark.skipif(not forked.forkable() or forked.worker_count(2) < 2, reason="needs two cores and fork")
+@pytest.mark.parametrize("ik_branch, first_wins", [("elbow-up", True), ("best", False)])
+def test_the_first_start_refined_beside_the_others_is_the_refinement_after_them(ik_branch, first_wins, monkeypatch):
+    """``pipeline._best_start`` refines the first start in a worker beside the last starts; when
+    the first start is the best (the elbow-up goal: its quintic leads to the better optimum) that
+    refinement is kept, else (``best``: the first start is the quintic to elbow-down, the elbow-up
+    start wins) the winner is refined after. Either way the plan and its refinement history equal
+    those of the refinement run after the starts, in this process."""
+    problem = two_optima(ik_branch, multistart={"perturbed": 2}, transcription={"intervals": 12})
+    stages = []
+    with pipeline.stages(stages.append):
+        _, beside = _effort(problem)
+    monkeypatch.setattr(pipeline, "Beside", lambda job: None)  # no job beside the starts
+    _, after = _effort(problem)
+    chosen = after.extra["multistart"]["chosen"]
+    assert (chosen == after.extra["multistart"]["starts"][0]["start"]) == first_wins
+    assert ("the mesh was refined beside the other starts (the first start is the best)" in stages) == first_wins
+    assert ("refining the mesh" in stages) == (not first_wins)
+    assert beside.extra["refinement"] == after.extra["refinement"]
+    assert len(beside.extra["refinement"]["rounds"]) > 1  # a refinement that solved, not only estimated
+    np.testing.assert_array_equal(beside.result.solution.x, after.result.solution.x)

@@ -25,8 +25,8 @@ from hatopt.planners.baseline import BaselinePlan, plan_baseline, quintic_min_du
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.checks.active import active_limits
 from hatopt.planners.optimality import optimality_check
-from hatopt.planners.multistart import StartOutcome, best, placed, solve_starts, warm_starts
-from hatopt.planners.refine import solve_refined
+from hatopt.planners.multistart import Beside, StartOutcome, best, placed, solve_starts, warm_starts
+from hatopt.planners.refine import Refinement, solve_refined
 from hatopt.problem import Problem
 from hatopt.task import Task
 
@@ -181,12 +181,13 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     constraint = path_constraint(task)
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
     timings: dict = {}
-    chosen = _best_start(task, goal, baseline, duration, constraint, on_iteration, extra, timings)
+    chosen, refined = _best_start(task, goal, baseline, duration, constraint, on_iteration, extra, timings)
     if problem.refine is not None:
         refine = problem.refine
-        stage("refining the mesh")
-        refined = solve_refined(task, chosen.trajectory, refine.tolerance, refine.max_rounds,
-                                refine.max_intervals, on_iteration, constraint, first=chosen)
+        if refined is None:
+            stage("refining the mesh")
+            refined = solve_refined(task, chosen.trajectory, refine.tolerance, refine.max_rounds,
+                                    refine.max_intervals, on_iteration, constraint, first=chosen)
         result = refined.result
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
                                "rounds": refined.history, "intervals": len(refined.fractions),
@@ -228,22 +229,33 @@ def _verify_both(task: Task, baseline, result: CollocationResult) -> tuple[Verdi
 
 
 def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, constraint, on_iteration,
-                extra: dict, timings: dict) -> CollocationResult:
+                extra: dict, timings: dict) -> tuple[CollocationResult, Refinement | None]:
     """The optimum from the baseline's quintic and, with ``multistart``, from every other warm
     start (``planners.multistart``), all on the file's mesh and with the baseline's scales; the
     best converged one (the first start when none converges). Every start's row goes to
-    ``extra["multistart"]``, each start's wall time to ``timings``."""
+    ``extra["multistart"]``, each start's wall time to ``timings``.
+
+    With ``refine``, the first start's refinement runs in a worker once one is free, beside the
+    last starts (``multistart.Beside``): when the first start is the best (hat_3r, its minimum
+    time), it comes back refined (the second of the pair; None otherwise), in the time the
+    slowest start took anyway. The same refinement as after the starts: only its place differs."""
     began = time.perf_counter()
     first = transcribe_and_solve(task, placed(task, baseline.trajectory), on_iteration, path_constraint=constraint)
     starts = warm_starts(task, goal)
     outcomes = [StartOutcome(starts[0], first, time.perf_counter() - began)]
+    beside = None
     if len(starts) > 1:
         stage(f"solving from {len(starts) - 1} more warm starts")
         # forked workers start at once; spawned ones (where this process cannot fork) pay
         # WORKER_STARTUP_S to import and build again
         parallel = forkable() or first.solve_time_s > first.build_time_s + WORKER_STARTUP_S
+        refine = task.problem.refine
+        beside = None if refine is None else Beside(lambda: solve_refined(
+            task, first.trajectory, refine.tolerance, refine.max_rounds, refine.max_intervals, None, constraint,
+            first=first))
         outcomes += solve_starts(task, starts[1:], duration, constraint, first.scales,
-                                 on_done=lambda label: stage(f"warm start done: {label}"), parallel=parallel)
+                                 on_done=lambda label: stage(f"warm start done: {label}"), parallel=parallel,
+                                 beside=beside)
     winner = best(outcomes) or outcomes[0]
     timings["multistart_wall_s"] = {o.start.label: round(o.wall_s, 3) for o in outcomes if o.result is not None}
     if task.problem.multistart is not None:
@@ -254,7 +266,10 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
             "spread": (max(objectives) / min(objectives) - 1) if len(objectives) > 1 and min(objectives) > 0
             else 0.0,
         }
-    return winner.result
+    early = beside.result[0] if beside is not None and beside.result is not None and winner is outcomes[0] else None
+    if early is not None:
+        stage("the mesh was refined beside the other starts (the first start is the best)")
+    return winner.result, early
 
 
 def solve_problem(problem: Problem, source: str, out_dir: Path, on_iteration=None, plots: bool = True,

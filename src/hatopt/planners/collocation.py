@@ -793,7 +793,9 @@ def transcribe_and_solve(
             mask = hull.with_intervals(mask, broken, round_)
         t_build = time.perf_counter()
         # restart from the first round's warm start instead of this plan (planners.lazy), or race both
-        choices = rows.next_rounds(constraint, values, missing, round_, allowed, race=race.available()) \
+        # (not on a refined mesh: its rounds start next to the optimum, and a refinement then gives
+        # the same plan wherever it runs, a forked worker included, which races nothing)
+        choices = rows.next_rounds(constraint, values, missing, round_, allowed, race=race.available() and not refined) \
             if missing.any() else [(constraint, False)]
         candidates = [(rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol))
                       for rows_, restart in choices]

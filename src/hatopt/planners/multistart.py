@@ -22,6 +22,7 @@ import concurrent.futures as futures
 import multiprocessing
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -156,22 +157,41 @@ def pool_size(wanted: int, starts: int) -> int:
     return max(1, min(wanted, starts, multiprocessing.cpu_count()))
 
 
+@dataclass
+class Beside:
+    """A job (no arguments) for :func:`solve_starts` to run in a worker once one is free, after the
+    starts, when they run in forked workers; ``result`` is then its ``(value, seconds)``, else None
+    (not run: no workers, the budget used up, or it raised)."""
+
+    job: Callable[[], object]
+    result: tuple | None = None
+
+
 def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_constraint: PathConstraint | None,
-                 scales: dict, on_done=None, parallel: bool = True) -> list[StartOutcome]:
+                 scales: dict, on_done=None, parallel: bool = True, beside: Beside | None = None) -> list[StartOutcome]:
     """Solve every start (the first is already solved by the caller and not in ``starts``) on
     the file's mesh with ``scales``, in up to ``multistart.workers`` processes (in this one when
     ``parallel`` is false), within the budget (starts not begun by then are skipped, running ones
     abandoned when they run in workers): forked workers where ``hatopt.forked`` can fork (they
     start with this process's models and solvers), else spawned ones, which resolve the task
     again. A start whose solve raises, or whose worker dies, is one failed start.
-    ``on_done(label)`` is told as each start that ran ends."""
+    ``on_done(label)`` is told as each start that ran ends; ``beside``: see :class:`Beside`."""
     settings = task.problem.multistart
     deadline = time.monotonic() + settings.budget_s
     outcomes = [StartOutcome(s, None) for s in starts]
     workers = pool_size(settings.workers, len(starts)) if parallel else 1
     if workers > 1 and not forkable():
         return _solve_spawned(task, outcomes, duration, scales, deadline, on_done, workers)
-    return _solve_as_jobs(task, outcomes, duration, path_constraint, scales, deadline, on_done, workers)
+    return _solve_as_jobs(task, outcomes, duration, path_constraint, scales, deadline, on_done, workers,
+                          beside if workers > 1 and forkable() else None)
+
+
+def _or_none(job):
+    """``job()``, or None when it raises (a job beside the starts must not fail them)."""
+    try:
+        return job()
+    except Exception:
+        return None
 
 
 def _skipped(settings) -> str:
@@ -183,7 +203,7 @@ def _failed(error: BaseException) -> str:
 
 
 def _solve_as_jobs(task: Task, outcomes: list[StartOutcome], duration: float, path_constraint, scales: dict,
-                  deadline: float, on_done, workers: int) -> list[StartOutcome]:
+                  deadline: float, on_done, workers: int, beside: Beside | None = None) -> list[StartOutcome]:
     """:func:`solve_starts` here (``workers`` 1) or in forked workers (``hatopt.forked.run_jobs``,
     which runs them here where it cannot fork)."""
     settings = task.problem.multistart
@@ -195,12 +215,17 @@ def _solve_as_jobs(task: Task, outcomes: list[StartOutcome], duration: float, pa
             return None, 0.0, _failed(error)
 
     def ended(name: str, value) -> None:
+        if name == "beside":
+            beside.result = value
+            return
         outcome = outcomes[int(name)]
         outcome.result, outcome.wall_s, outcome.note = value[0]
         if on_done is not None:
             on_done(outcome.start.label)
 
     jobs = {str(i): (lambda start=o.start: job(start)) for i, o in enumerate(outcomes)}
+    if beside is not None:
+        jobs["beside"] = lambda: _or_none(beside.job)
     try:
         run_jobs(jobs, workers=workers, on_done=ended, deadline=deadline)
     except Exception as error:  # a worker that died (BrokenProcessPool), a result that would not pickle
