@@ -32,13 +32,14 @@ The solver is warm-started from the baseline (or, when refining, from the previo
 from __future__ import annotations
 
 import dataclasses
-
+import os
 import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from hatopt import forked
 from hatopt.planners import mesh_duals, race
 from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
 from hatopt.planners.layouts import LAYOUTS, Plain
@@ -107,9 +108,25 @@ class PathConstraint:
         return out
 
     def values(self, Q: np.ndarray) -> np.ndarray:
-        """g at the configurations ``Q`` (n x k): (rows x k)."""
+        """g at the configurations ``Q`` (n x k): (rows x k), on the free cores' threads (Talos's
+        4586 rows at 121 nodes, 700 k interpreted instructions a node: 0.35 s on one, 0.19 s on two;
+        each lazy round evaluates them once)."""
         Q = np.atleast_2d(np.asarray(Q, float))
-        return np.asarray(self.function.map(Q.shape[1])(Q)).reshape(len(self.names), Q.shape[1])
+        threads = _free_threads(Q.shape[1])
+        mapped = self.function.map(Q.shape[1], "thread", threads) if threads > 1 else self.function.map(Q.shape[1])
+        return np.asarray(mapped(Q)).reshape(len(self.names), Q.shape[1])
+
+
+def _free_threads(columns: int) -> int:
+    """Threads for evaluating ``columns`` independent columns here: the usable cores, one inside a
+    forked worker of ``hatopt.forked`` (its siblings have the others)."""
+    if forked.in_worker():
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, columns))
 
 
 class RowSubsets:
