@@ -1,8 +1,9 @@
 """planners.mesh_duals: a solution's multipliers carried onto a refined mesh.
 
-On the same mesh they come back unchanged; on a mesh with intervals split they start Ipopt next to
-the refined optimum: the same optimum as the primal warm start alone, in fewer iterations (the
-tutorial's bare arm, 24 intervals, the refinement's split of the intervals the gate rejects)."""
+On the same mesh they come back unchanged; on a mesh with intervals split (the tutorial's bare arm
+on its 50 intervals, those the gate rejects split as ``refine`` does) they are, in the median, the
+refined optimum's own, and start Ipopt next to it: the same optimum as the primal warm start
+alone, in fewer iterations."""
 
 from __future__ import annotations
 
@@ -76,3 +77,26 @@ def test_a_refined_mesh_warm_started_with_them_reaches_the_same_optimum_in_fewer
         np.testing.assert_allclose(warm.trajectory.sample(times)[key], cold.trajectory.sample(times)[key],
                                    atol=tolerance)
     assert warm.iterations < cold.iterations
+
+
+def test_on_split_intervals_the_carried_multipliers_are_the_refined_optimums(coarse, monkeypatch):
+    """Each defect's multipliers on the split intervals (and the inverse dynamics' at every node)
+    equal the refined optimum's own in the median to 25 %: the midpoint interpolation's halve with
+    h, Simpson's quadrature's (costates) do not (measured 0.97-1.004; scaling the wrong rows gives
+    ~2 and ~0.5)."""
+    task, result = coarse
+    gaps = worst_interval_gaps(task.model, result.trajectory, replay_step(result.trajectory.duration, task.problem.verify))
+    split = gaps > task.problem.refine.tolerance
+    fractions = np.concatenate([[f / 2, f / 2] if s else [f] for f, s in zip(np.full(INTERVALS, 1 / INTERVALS), split)])
+    monkeypatch.setattr(collocation, "MESH_WARM_START", {})
+    refined = transcribe_and_solve(task, result.trajectory, fractions=fractions, scales=result.scales, refined=True)
+    nlp = Transcription(task, make_scheme("hermite-simpson"), fractions, result.trajectory, scales=result.scales)
+    _, carried = mesh_duals.carried(result.duals, nlp)
+    own = dict(zip(refined.duals.keys, refined.duals.lam_g))
+    inside = np.concatenate([[s, s] if s else [s] for s in split])  # the new intervals of split old ones
+    for name in ("collocation 1", "collocation 2", "collocation 3", "collocation 4", "inverse dynamics"):
+        ratios = [value / own[key] for key, value in zip(nlp.constraint_keys(), carried)
+                  if key[0] == ("block", name, 0) and abs(own.get(key, 0.0)) > 1e-6
+                  and (name == "inverse dynamics" or inside[key[2]])]
+        assert len(ratios) > 20, name
+        assert 0.8 < np.median(ratios) < 1.25, (name, np.median(ratios))

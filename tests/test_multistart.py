@@ -214,13 +214,14 @@ def test_the_first_start_refined_beside_the_others_is_the_refinement_after_them(
     """``pipeline._best_start`` refines the first start in a worker beside the last starts; when
     the first start is the best (the elbow-up goal: its quintic leads to the better optimum) that
     refinement is kept, else (``best``: the first start is the quintic to elbow-down, the elbow-up
-    start wins) the winner is refined after. Either way the plan and its refinement history equal
-    those of the refinement run after the starts, in this process."""
+    start wins) it is stopped and the winner refined after. Either way the plan and its refinement
+    history equal those of the refinement run after the starts, in this process (for ``best``
+    trivially: both refine after; what that case checks is that the refinement beside is not used)."""
     problem = two_optima(ik_branch, multistart={"perturbed": 2}, transcription={"intervals": 12})
     stages = []
     with pipeline.stages(stages.append):
         _, beside = _effort(problem)
-    monkeypatch.setattr(pipeline, "Beside", lambda job: None)  # no job beside the starts
+    monkeypatch.setattr(pipeline, "Beside", lambda job, wanted: None)  # no job beside the starts
     _, after = _effort(problem)
     chosen = after.extra["multistart"]["chosen"]
     assert (chosen == after.extra["multistart"]["starts"][0]["start"]) == first_wins
@@ -229,3 +230,28 @@ def test_the_first_start_refined_beside_the_others_is_the_refinement_after_them(
     assert beside.extra["refinement"] == after.extra["refinement"]
     assert len(beside.extra["refinement"]["rounds"]) > 1  # a refinement that solved, not only estimated
     np.testing.assert_array_equal(beside.result.solution.x, after.result.solution.x)
+
+
+def test_a_job_beside_the_starts_that_raises_or_is_not_wanted_leaves_them_alone():
+    """``multistart.Beside``: a job that raises gives (None, seconds) and the starts their
+    optima; one not wanted once the starts have ended is stopped (no result) without waiting."""
+    if not forked.forkable() or forked.worker_count(3) < 2:
+        pytest.skip("needs two cores and fork")
+    task = resolve(two_optima("best", multistart={"perturbed": 1, "workers": 2}))
+    starts = multistart.warm_starts(task, precheck(task))
+    scales = pipeline.transcribe_and_solve(task, multistart.start_trajectory(task, starts[0], 1.5)).scales
+
+    def broken():
+        raise RuntimeError("no")
+
+    raising = multistart.Beside(broken)
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, scales, parallel=True, beside=raising)
+    assert all(o.converged for o in outcomes) and raising.result is not None and raising.result[0] is None
+
+    import time
+
+    slow = multistart.Beside(lambda: time.sleep(30) or "done", wanted=lambda outcomes: False)
+    began = time.perf_counter()
+    outcomes = multistart.solve_starts(task, starts[1:], 1.5, None, scales, parallel=True, beside=slow)
+    assert all(o.converged for o in outcomes) and slow.result is None
+    assert time.perf_counter() - began < 20

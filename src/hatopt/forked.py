@@ -1,5 +1,6 @@
 """Independent jobs of one process (the figures of a solution, the checks of two plans, the
-multi-start's further starts) run side by side in forked workers.
+multi-start's further starts and the first start's refinement beside them, the two entrants of a
+lazy round's race) run side by side in forked workers.
 
 A forked worker starts with everything the parent has built (the model, the plans, matplotlib
 already imported, Talos's decimated meshes), so a job needs no arguments and nothing is pickled
@@ -50,13 +51,21 @@ def worker_count(jobs: int, most: int | None = None) -> int:
     """How many workers to fork for ``jobs`` jobs: $HATOPT_WORKERS, else the usable cores (at most
     ``jobs``, and ``most``); 1 means no worker (this process runs them): off Linux, off the main
     thread, or in a daemonic process (a multiprocessing pool's worker, which may not have children)."""
+    return max(1, min(usable_cores(), jobs, most or jobs)) if forkable() else 1
+
+
+def usable_cores() -> int:
+    """The cores this process may use: $HATOPT_WORKERS, else its CPU affinity (the machine's
+    count off Linux); 1 inside a forked worker of :func:`run_jobs` (its siblings have the others)
+    and in a daemonic process (a pool's worker, such as a Dask worker of ``hatopt sweep``)."""
+    if _IN_WORKER or multiprocessing.current_process().daemon:
+        return 1
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
     wanted = os.environ.get("HATOPT_WORKERS", "").strip()
-    count = int(wanted) if wanted.isdigit() and int(wanted) > 0 else cores
-    return max(1, min(count, jobs, most or jobs)) if forkable() else 1
+    return int(wanted) if wanted.isdigit() and int(wanted) > 0 else cores
 
 
 def _timed(job):
@@ -103,7 +112,8 @@ def _run(name: str):
 def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], None] | None = None,
              parallel: bool = True, workers: int | None = None,
              on_done: Callable[[str, tuple], None] | None = None,
-             deadline: float | None = None) -> dict[str, tuple[object, float]]:
+             deadline: float | None = None,
+             stop_when: Callable[[dict], bool] | None = None) -> dict[str, tuple[object, float]]:
     """``{name: (result, seconds)}`` of every job (called with no arguments), in ``jobs``' order
     of submission (put the longest first). ``on_start(name)`` is told, in this process, as each job
     is handed out, ``on_done(name, (result, seconds))`` as each one's result arrives. A job's
@@ -111,7 +121,8 @@ def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], No
     interruption here (Ctrl-C, SIGTERM) stops the workers at once. ``parallel`` false: one after
     the other here, whatever the machine; ``workers``: at most that many. ``deadline``
     (``time.monotonic()``): jobs not begun by then are not started and, in workers, running ones
-    are stopped; the answer then holds only the jobs that finished."""
+    are stopped; the answer then holds only the jobs that finished. ``stop_when(results)``, asked
+    after each job ends: True stops the rest the same way (jobs still wanted must not be left)."""
     count = worker_count(len(jobs), workers) if parallel else 1
     late = (lambda: False) if deadline is None else (lambda: time.monotonic() > deadline)
     if count == 1:
@@ -124,6 +135,8 @@ def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], No
             results[name] = _timed(jobs[name])
             if on_done is not None:
                 on_done(name, results[name])
+            if stop_when is not None and stop_when(results):
+                break
         return results
     _JOBS.clear()
     _JOBS.update(jobs)
@@ -153,6 +166,9 @@ def run_jobs(jobs: dict[str, Callable[[], object]], on_start: Callable[[str], No
                 results[name] = value
                 if on_done is not None:
                     on_done(name, value)
+            if stop_when is not None and running and stop_when(results):
+                _stop(pool)
+                return {name: results[name] for name in jobs if name in results}
     except BaseException:
         _stop(pool)
         raise

@@ -237,8 +237,9 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
 
     With ``refine``, the first start's refinement runs in a worker once one is free, beside the
     last starts (``multistart.Beside``): when the first start is the best (hat_3r, its minimum
-    time), it comes back refined (the second of the pair; None otherwise), in the time the
-    slowest start took anyway. The same refinement as after the starts: only its place differs."""
+    time), it comes back refined (the second of the pair; None otherwise), while the slowest
+    start still runs; when another start is the best, it is stopped once the starts have ended.
+    The same refinement as after the starts: only its place differs."""
     began = time.perf_counter()
     first = transcribe_and_solve(task, placed(task, baseline.trajectory), on_iteration, path_constraint=constraint)
     starts = warm_starts(task, goal)
@@ -250,9 +251,10 @@ def _best_start(task: Task, goal, baseline: BaselinePlan, duration: float, const
         # WORKER_STARTUP_S to import and build again
         parallel = forkable() or first.solve_time_s > first.build_time_s + WORKER_STARTUP_S
         refine = task.problem.refine
+        first_outcome = outcomes[0]
         beside = None if refine is None else Beside(lambda: solve_refined(
             task, first.trajectory, refine.tolerance, refine.max_rounds, refine.max_intervals, None, constraint,
-            first=first))
+            first=first), wanted=lambda others: (best([first_outcome, *others]) or first_outcome) is first_outcome)
         outcomes += solve_starts(task, starts[1:], duration, constraint, first.scales,
                                  on_done=lambda label: stage(f"warm start done: {label}"), parallel=parallel,
                                  beside=beside)

@@ -26,13 +26,13 @@ divided by its value on the baseline so that weights are dimensionless; no term 
 behind the file's back. Minimum time is T plus a bounded regulariser whose scales come from
 the limits (see ``Transcription._objective`` and ``docs/objective.md``). The goal pose, a
 fixed duration, the weights and the scales are NLP parameters (see ``_declare_parameters``).
-The solver is warm-started from the baseline (or, when refining, from the previous mesh's plan).
+The solver is warm-started from the baseline (or, when refining, from the previous mesh's plan
+and its multipliers, ``planners.mesh_duals``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -118,15 +118,8 @@ class PathConstraint:
 
 
 def _free_threads(columns: int) -> int:
-    """Threads for evaluating ``columns`` independent columns here: the usable cores, one inside a
-    forked worker of ``hatopt.forked`` (its siblings have the others)."""
-    if forked.in_worker():
-        return 1
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        cores = os.cpu_count() or 1
-    return max(1, min(cores, columns))
+    """Threads for evaluating ``columns`` independent columns here: ``forked.usable_cores``."""
+    return max(1, min(forked.usable_cores(), columns))
 
 
 class RowSubsets:
@@ -703,7 +696,8 @@ def _prepare_round(task: Task, scheme: Scheme, fractions: np.ndarray, mask, back
                    lazy: bool, duals, constraint, warm_start: Trajectory, scales, previous):
     """One round's NLP and the call that solves it (``solve(on_iteration)``): warm-started from
     ``previous`` (the last round's NLP and solution) with its multipliers when the rows are lazy,
-    or, in a first round, from ``duals`` (another mesh's solution, ``planners.mesh_duals``)."""
+    or, in a round that starts from the first warm start (the first, or a restart), from ``duals``
+    (the multipliers at that warm start, another mesh's solution: ``planners.mesh_duals``)."""
     nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
     multipliers, round_options = None, options
     if previous is not None and backend.name == "ipopt" and lazy and LAZY_WARM_START:
@@ -723,19 +717,25 @@ def _prepare_round(task: Task, scheme: Scheme, fractions: np.ndarray, mask, back
 
 
 def _race(prepared: list, round_: int, restarts: list[bool]) -> tuple[int, NlpSolution, dict]:
-    """Solve the round's candidates side by side (``planners.race``; ``restarts``: which of them
-    restart from the first warm start): the winner's index and solution (the first candidate's
-    when none converged), and what the race did, for ``CollocationResult.clearance_rows``."""
+    """Solve the round's candidates (``planners.race``; ``restarts``: which of them restart from
+    the first warm start): the winner's index and solution (the first candidate's when none
+    converged; its exception if it raised), and what the race did, for
+    ``CollocationResult.clearance_rows`` (the loser's iterations: those it used before it was
+    stopped, which depend on timing). No iteration is reported to the caller's callback meanwhile."""
     from hatopt.pipeline import stage
 
-    stage(f"lazy round {round_}: restarting and continuing side by side")
+    stage(f"lazy round {round_}: restarting and continuing side by side" if race.side_by_side()
+          else f"lazy round {round_}: restarting, then continuing")
     began = time.perf_counter()
     outcome = race.run([solve for _, solve in prepared])
     index = outcome.winner if outcome.winner is not None else 0
+    solution = outcome.solutions[index]
+    if isinstance(solution, Exception):
+        raise solution
     names = ["restarted" if restart else "continued" for restart in restarts]
     record = {"round": round_, "kept": names[index], "iterations": dict(zip(names, outcome.iterations)),
               "wall_s": time.perf_counter() - began}
-    return index, outcome.solutions[index], record
+    return index, solution, record
 
 
 def transcribe_and_solve(
@@ -747,11 +747,16 @@ def transcribe_and_solve(
     scales: dict | None = None,
     refined: bool = False,
     duals=None,
+    racing: bool = True,
 ) -> CollocationResult:
     """Build the collocation NLP of ``task`` (scheme, mesh and solver from its file) and solve it.
 
     ``refined``: the warm start is the optimum of a coarser mesh, so fewer lazy rows are imposed
-    at first (those within ``lazy.REFINED_ACTIVATION_M`` of binding there)."""
+    at first (those within ``lazy.REFINED_ACTIVATION_M`` of binding there), its rounds never race
+    (they start next to the optimum), and ``duals`` (``planners.mesh_duals.DualPoint``, that
+    optimum's multipliers) warm-start it. ``racing`` False: a round after a plan 2-5 cm through
+    the body restarts (``lazy.next_round``) instead of racing that against continuing (the
+    multi-start's further starts: a start's plan then does not depend on where it runs)."""
     t_build = time.perf_counter()
     settings, solver = task.problem.transcription, task.problem.solver
     scheme = make_scheme(settings.method, settings.degree)
@@ -810,9 +815,8 @@ def transcribe_and_solve(
             mask = hull.with_intervals(mask, broken, round_)
         t_build = time.perf_counter()
         # restart from the first round's warm start instead of this plan (planners.lazy), or race both
-        # (not on a refined mesh: its rounds start next to the optimum, and a refinement then gives
-        # the same plan wherever it runs, a forked worker included, which races nothing)
-        choices = rows.next_rounds(constraint, values, missing, round_, allowed, race=race.available() and not refined) \
+        # (not on a refined mesh: its rounds start next to the optimum)
+        choices = rows.next_rounds(constraint, values, missing, round_, allowed, race=racing and not refined) \
             if missing.any() else [(constraint, False)]
         candidates = [(rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol))
                       for rows_, restart in choices]
@@ -832,6 +836,6 @@ def transcribe_and_solve(
             "total": len(constraint.names) * nlp.nodes, "solves": round_, **({"races": races} if races else {})},
         limit_rows=None if not lazy_limits else {**hull.counts(mask, nlp.N), "solves": round_},
         terms=nlp.term_values(sol.x),
-        duals=mesh_duals.dual_point(nlp, sol) if backend.name == "ipopt" and isinstance(nlp.layout, Plain)
-        and sol.lam_x is not None else None,
+        duals=mesh_duals.dual_point(nlp, sol) if task.problem.refine is not None and backend.name == "ipopt"
+        and isinstance(nlp.layout, Plain) and sol.lam_x is not None else None,
     )

@@ -37,10 +37,11 @@ REACTIVATE = True  # a round that violates rows also imposes the rows near bindi
 RESTART_DEPTH_M = 0.02
 # between RESTART_DEPTH_M and this neither rule wins everywhere (Talos's round from its crown 4.7
 # cm into the torso: 22 iterations continuing, 55 restarting; hat_3r's first start 3-5 cm deep:
-# 51 continuing, 27 restarting), so both run side by side when two cores are free (planners.race:
-# the one converging in fewer iterations is kept). Deeper, racing costs more than it saves (Talos
-# 16 cm into its thigh: the restart won, 53 to 54 iterations, but the race took 12.2 s, the
-# restart alone 5-6 s: the continuation, with every row near its plan, slowed it down)
+# 51 continuing, 27 restarting), so both are solved, side by side where two cores are free
+# (planners.race: the one converging in fewer iterations is kept). Deeper, racing costs more than it saves (Talos
+# 16 cm into its thigh: the restart won, 53 to 54 iterations, but the race lasted 12.2 s against
+# 5-6 s for the restart alone: the loser runs until it passes the winner's count, and the
+# continuation's iterations, with every row near its plan imposed, are the dearer ones)
 RACE_DEPTH_M = 0.05
 ALWAYS_PREFIX = "range:"  # rows imposed at every node from the start (body.proxies' joint ranges)
 
@@ -105,11 +106,13 @@ def next_rounds(constraint: PathConstraint, values: np.ndarray, missing: np.ndar
     :data:`RESTART_DEPTH_M` and :data:`RACE_DEPTH_M` deep gives both: the restart first (it wins
     ties), then the continuation, to be solved side by side (``planners.race``)."""
     depth = deepest(constraint, values, missing)
-    carry_on = (with_rows(constraint, missing, round_, allowed, values if REACTIVATE else None), False)
+    def carry_on():
+        return with_rows(constraint, missing, round_, allowed, values if REACTIVATE else None), False
+
     if depth <= RESTART_DEPTH_M:
-        return [carry_on]
+        return [carry_on()]
     restart = (with_rows(constraint, missing, round_, allowed, None), True)
-    return [restart, carry_on] if race and depth <= RACE_DEPTH_M else [restart]
+    return [restart, carry_on()] if race and depth <= RACE_DEPTH_M else [restart]
 
 
 def with_rows(constraint: PathConstraint, missing: np.ndarray, round_: int, allowed: np.ndarray | None = None,

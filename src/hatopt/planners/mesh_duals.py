@@ -10,8 +10,10 @@ A warm start, not an identity: each constraint and bound of the new mesh takes t
 the same constraint at the coarse node nearest in time, or of the coarse interval that contains
 its interval, scaled by the ratio of the nodes' quadrature weights (a node's share of the
 integral objective, and so of its rows' multipliers) or of the intervals' lengths, except for the
-rows whose multipliers are costates (Hermite-Simpson's quadrature defect, continuity, the final
-pose), which keep their values. On a mesh that splits nothing it gives the multipliers back.
+rows whose multipliers are costates (each scheme's integrating defects, ``Scheme.
+integrating_defects``: Hermite–Simpson's quadrature, not its midpoint interpolation; continuity;
+the final pose; the fixed start and end states' bounds), which keep their values; the first and
+last nodes map onto themselves only. On a mesh that splits nothing it gives the multipliers back.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-UNSCALED = ("collocation 1", "acceleration continuity", "final pose")  # costate-like multipliers
+# rows whose multipliers do not scale with the local mesh width (besides each scheme's integrating
+# defects, ``Scheme.integrating_defects``)
+UNSCALED = ("acceleration continuity", "final pose")
 
 
 @dataclass(frozen=True)
@@ -61,28 +65,51 @@ def node_weights(nlp) -> np.ndarray:
     return weights
 
 
+def _node_map(old_times: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """Per new node, the old node nearest in time; the first and last nodes (the fixed start and
+    end states) onto themselves only, and an interior node onto an interior one (a Hermite–Simpson
+    node at h/4 of a split first interval is as near the start as the old midpoint)."""
+    mapped = np.empty(len(new_times), int)
+    mapped[0], mapped[-1] = 0, len(old_times) - 1
+    interior = old_times[1:-1]
+    if len(interior) and len(new_times) > 2:
+        mapped[1:-1] = 1 + np.abs(new_times[1:-1, None] - interior[None, :]).argmin(axis=1)
+    elif len(new_times) > 2:
+        mapped[1:-1] = 0
+    return mapped
+
+
 def carried(point: DualPoint, new) -> tuple[np.ndarray, np.ndarray]:
     """``(lam_x0, lam_g0)`` for transcription ``new`` from ``point`` (see the module)."""
     t_new, k_new = new.node_times(1.0), new.knot_times(1.0)
-    node_map = np.abs(t_new[:, None] - point.node_times[None, :]).argmin(axis=1)
+    node_map = _node_map(point.node_times, t_new)
     new_weights, old_weights = node_weights(new), point.node_weights[node_map]
     node_ratio = np.divide(new_weights, old_weights, out=np.ones_like(new_weights), where=old_weights > 0)
+    node_ratio[[0, -1]] = 1.0  # the fixed start and end states' multipliers are costates
     middles = (k_new[:-1] + k_new[1:]) / 2
     interval_map = np.clip(np.searchsorted(point.knot_times, middles) - 1, 0, len(point.knot_times) - 2)
     interval_ratio = np.diff(k_new) / np.diff(point.knot_times)[interval_map]
+    # a knot of the new mesh that was one of the old mesh's (None: a new knot, inside an old interval)
+    old_knot = {j: int(np.flatnonzero(np.isclose(point.knot_times, t, rtol=0, atol=1e-12))[0])
+                for j, t in enumerate(k_new) if np.isclose(point.knot_times, t, rtol=0, atol=1e-12).any()}
     lam_nodes = point.lam_x_nodes[:, node_map] * node_ratio[None, :]
     lam_x = lam_nodes.ravel("F")
     if point.lam_duration is not None:
         lam_x = np.concatenate([lam_x, [point.lam_duration]])
+    integrating = {f"collocation {i}" for i in new.scheme.integrating_defects()}
     old = dict(zip(point.keys, point.lam_g))
     lam_g = np.zeros(len(new.constraint_keys()))
     for i, (key, kind) in enumerate(zip(new.constraint_keys(), new.constraint_columns())):
         ident, row, column = key
-        if kind == "node":
+        name = ident[1] if ident[0] == "block" else ""
+        if name == "acceleration continuity":  # per knot (Radau): a new knot has no old row
+            if column not in old_knot:
+                continue
+            mapped, ratio = old_knot[column], 1.0
+        elif kind == "node":
             mapped, ratio = int(node_map[column]), node_ratio[column]
         else:
             mapped, ratio = int(interval_map[column]), interval_ratio[column]
         value = old.get((ident, row, mapped), 0.0)
-        name = ident[1] if ident[0] == "block" else ""
-        lam_g[i] = value if name in UNSCALED else value * ratio
+        lam_g[i] = value if (name in integrating or name in UNSCALED) else value * ratio
     return lam_x, lam_g

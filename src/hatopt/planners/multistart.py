@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from hatopt.forked import forkable, run_jobs
+from hatopt.forked import forkable, run_jobs, worker_count
 from hatopt.planners.collocation import CollocationResult, PathConstraint, transcribe_and_solve
 from hatopt.task import Task
 from hatopt.trajectory import QuinticTrajectory, add_bump
@@ -130,8 +130,10 @@ class StartOutcome:
 def _solve_one(task: Task, start: WarmStart, duration: float, path_constraint: PathConstraint | None,
                scales: dict) -> tuple[CollocationResult, float]:
     began = time.perf_counter()
+    # racing=False: a further start's lazy rounds restart where the first start's would race, so
+    # its plan is the same in a forked worker, in this process or in a spawned one
     result = transcribe_and_solve(task, start_trajectory(task, start, duration), None,
-                                  path_constraint=path_constraint, scales=scales)
+                                  path_constraint=path_constraint, scales=scales, racing=False)
     # the iteration record crosses processes trimmed to its last entry (the residuals reported)
     stats = result.solution.stats
     if stats.get("iterations"):
@@ -160,10 +162,13 @@ def pool_size(wanted: int, starts: int) -> int:
 @dataclass
 class Beside:
     """A job (no arguments) for :func:`solve_starts` to run in a worker once one is free, after the
-    starts, when they run in forked workers; ``result`` is then its ``(value, seconds)``, else None
-    (not run: no workers, the budget used up, or it raised)."""
+    starts, when they run in forked workers; ``result`` is then its ``(value, seconds)`` (value
+    None if it raised), else None: not run (no workers), stopped (the budget used up, or every
+    start ended and ``wanted(outcomes)`` said it is not wanted), or its worker died. Its worker
+    dying (out of memory, say) breaks the pool, and the starts still running fail with it."""
 
     job: Callable[[], object]
+    wanted: Callable[[list], bool] = lambda outcomes: True
     result: tuple | None = None
 
 
@@ -182,8 +187,9 @@ def solve_starts(task: Task, starts: list[WarmStart], duration: float, path_cons
     workers = pool_size(settings.workers, len(starts)) if parallel else 1
     if workers > 1 and not forkable():
         return _solve_spawned(task, outcomes, duration, scales, deadline, on_done, workers)
+    beside_runs = beside is not None and worker_count(len(starts) + 1, workers) > 1  # not one after the other
     return _solve_as_jobs(task, outcomes, duration, path_constraint, scales, deadline, on_done, workers,
-                          beside if workers > 1 and forkable() else None)
+                          beside if beside_runs else None)
 
 
 def _or_none(job):
@@ -224,10 +230,14 @@ def _solve_as_jobs(task: Task, outcomes: list[StartOutcome], duration: float, pa
             on_done(outcome.start.label)
 
     jobs = {str(i): (lambda start=o.start: job(start)) for i, o in enumerate(outcomes)}
+    stop_when = None
     if beside is not None:
         jobs["beside"] = lambda: _or_none(beside.job)
+        names = [name for name in jobs if name != "beside"]
+        stop_when = lambda results: "beside" not in results and all(n in results for n in names) \
+            and not beside.wanted(outcomes)  # noqa: E731
     try:
-        run_jobs(jobs, workers=workers, on_done=ended, deadline=deadline)
+        run_jobs(jobs, workers=workers, on_done=ended, deadline=deadline, stop_when=stop_when)
     except Exception as error:  # a worker that died (BrokenProcessPool), a result that would not pickle
         for outcome in outcomes:
             if outcome.result is None and not outcome.note:

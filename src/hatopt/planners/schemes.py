@@ -68,6 +68,13 @@ class Scheme:
         """Collocation conditions for one interval (lists of local values; h the interval length)."""
         raise NotImplementedError
 
+    def integrating_defects(self) -> frozenset[int]:
+        """The defects (numbered from 1, as the transcription's ``collocation i`` blocks) that
+        integrate the motion over the interval (a quadrature or the derivative at a collocation
+        point): their multipliers are costates, independent of h, where the others' (Hermite–
+        Simpson's midpoint interpolation) scale with it (``planners.mesh_duals``)."""
+        raise NotImplementedError
+
 
 class HermiteSimpson(Scheme):
     """Separated Hermite–Simpson: knots and midpoint; cubic Hermite states, quadratic controls."""
@@ -87,6 +94,9 @@ class HermiteSimpson(Scheme):
             v[2] - v[0] - h / 6 * (a[0] + 4 * a[1] + a[2]),
         ]
 
+    def integrating_defects(self):
+        return frozenset({3, 4})  # Simpson's quadrature; 1 and 2 interpolate the midpoint
+
 
 class Trapezoidal(Scheme):
     """Trapezoidal collocation: knots only; quadratic states, linear controls."""
@@ -100,6 +110,9 @@ class Trapezoidal(Scheme):
 
     def defects(self, q, v, a, h):
         return [q[1] - q[0] - h / 2 * (v[0] + v[1]), v[1] - v[0] - h / 2 * (a[0] + a[1])]
+
+    def integrating_defects(self):
+        return frozenset({1, 2})
 
 
 class Radau(Scheme):
@@ -127,6 +140,9 @@ class Radau(Scheme):
             rows.append(sum(c * q[i] for i, c in enumerate(row)) - h * v[j])
             rows.append(sum(c * v[i] for i, c in enumerate(row)) - h * a[j])
         return rows
+
+    def integrating_defects(self):
+        return frozenset(range(1, 2 * len(self._derivative) + 1))  # every one: a derivative at a point
 
 
 def make_scheme(method: str, degree: int = 3) -> Scheme:
