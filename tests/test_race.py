@@ -104,7 +104,7 @@ def _solve(hat_3r_30):
     from hatopt.planners.collocation import transcribe_and_solve
 
     task, warm, constraint = hat_3r_30
-    return transcribe_and_solve(task, warm, path_constraint=constraint)
+    return transcribe_and_solve(task, warm, path_constraint=constraint, racing=True)  # a planar arm: asked
 
 
 @pytest.mark.parametrize("order", ["restart first", "continuation first"])
@@ -124,6 +124,11 @@ def test_a_raced_round_gives_the_plan_of_its_winner_solved_alone(hat_3r_30, monk
     assert len(record) == 1 and record[0]["kept"] == "restarted"
     assert record[0]["iterations"]["continued"] >= record[0]["iterations"]["restarted"]  # stopped once it lost
     assert raced.success and alone.success and "races" not in alone.clearance_rows
+    from hatopt.planners.collocation import transcribe_and_solve
+
+    monkeypatch.undo()  # the default for a planar arm: no race (its rounds take about a second)
+    task, warm, constraint = hat_3r_30
+    assert "races" not in transcribe_and_solve(task, warm, path_constraint=constraint).clearance_rows
     assert raced.iterations == alone.iterations
     assert raced.objective == pytest.approx(alone.objective, rel=1e-12)
     np.testing.assert_allclose(raced.solution.x, alone.solution.x, atol=1e-9)

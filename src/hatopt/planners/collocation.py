@@ -747,16 +747,20 @@ def transcribe_and_solve(
     scales: dict | None = None,
     refined: bool = False,
     duals=None,
-    racing: bool = True,
+    racing: bool | None = None,
 ) -> CollocationResult:
     """Build the collocation NLP of ``task`` (scheme, mesh and solver from its file) and solve it.
 
     ``refined``: the warm start is the optimum of a coarser mesh, so fewer lazy rows are imposed
     at first (those within ``lazy.REFINED_ACTIVATION_M`` of binding there), its rounds never race
     (they start next to the optimum), and ``duals`` (``planners.mesh_duals.DualPoint``, that
-    optimum's multipliers) warm-start it. ``racing`` False: a round after a plan 2-5 cm through
-    the body restarts (``lazy.next_round``) instead of racing that against continuing (the
-    multi-start's further starts: a start's plan then does not depend on where it runs)."""
+    optimum's multipliers) warm-start it. ``racing``: whether a round after a plan 2-5 cm through
+    the body races restarting against continuing (``planners.race``) or restarts
+    (``lazy.next_round``); None: for an arm in 3-D (lazy rounds of seconds; Talos's third round 24
+    iterations continuing instead of 55 restarting), not for a planar arm, whose rounds take about
+    a second, of which the race's own cost (a second NLP, the fork, both solves on the two cores)
+    took more than it saved (hat_3r end to end, the restart winning: 8.5 s racing, 7.7 s not, medians
+    of 3); False for the multi-start's further starts (a start's plan does not depend on its process)."""
     t_build = time.perf_counter()
     settings, solver = task.problem.transcription, task.problem.solver
     scheme = make_scheme(settings.method, settings.degree)
@@ -816,7 +820,8 @@ def transcribe_and_solve(
         t_build = time.perf_counter()
         # restart from the first round's warm start instead of this plan (planners.lazy), or race both
         # (not on a refined mesh: its rounds start next to the optimum)
-        choices = rows.next_rounds(constraint, values, missing, round_, allowed, race=racing and not refined) \
+        choices = rows.next_rounds(constraint, values, missing, round_, allowed,
+                                   race=(not task.planar if racing is None else racing) and not refined) \
             if missing.any() else [(constraint, False)]
         candidates = [(rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol))
                       for rows_, restart in choices]
