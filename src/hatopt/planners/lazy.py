@@ -38,7 +38,8 @@ RESTART_DEPTH_M = 0.02
 # between RESTART_DEPTH_M and this neither rule wins everywhere (Talos's round from its crown 4.7
 # cm into the torso: 22 iterations continuing, 55 restarting; hat_3r's first start 3-5 cm deep:
 # 51 continuing, 27 restarting), so both are solved, side by side where two cores are free
-# (planners.race: the one converging in fewer iterations is kept). Deeper, racing costs more than it saves (Talos
+# (planners.race: the one converging in fewer iterations is kept; an arm in 3-D only, see
+# collocation.transcribe_and_solve's racing). Deeper, racing costs more than it saves (Talos
 # 16 cm into its thigh: the restart won, 53 to 54 iterations, but the race lasted 12.2 s against
 # 5-6 s for the restart alone: the loser runs until it passes the winner's count, and the
 # continuation's iterations, with every row near its plan imposed, are the dearer ones)

@@ -1,6 +1,7 @@
 """Two solves of one problem; the one that converges in fewer iterations is kept.
 
-Used by the lazy clearance rounds (``planners.lazy.next_rounds``): a round whose plan went a few
+Used by the lazy clearance rounds of an arm in 3-D (``planners.lazy.next_rounds``; a planar arm's
+rounds take about a second, less than the race's own cost): a round whose plan went a few
 centimetres through rows it did not impose can continue from that plan or restart from the first
 round's warm start, and neither rule wins everywhere (measured: on talos_hat the continuation
 converged in 22 iterations and the restart in 55, to the same optimum; on hat_3r the restart in
