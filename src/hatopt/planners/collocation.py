@@ -678,7 +678,7 @@ LAZY_WARM_START = {
 # a refined mesh's first round starts from the coarser mesh's multipliers (planners.mesh_duals),
 # the slacks and multipliers kept 1e-5 off their bounds: with LAZY_WARM_START's 1e-9 hat_3r_head's
 # refined mesh took 47 iterations to another local optimum (19 cold), with 1e-5 12 to the same one
-# (hat_3r 41 -> 13 over two meshes, talos_hat 22 -> 10, hat_3r_min_time 60 -> 64; docs/measurements.md)
+# (hat_3r 41 -> 13 over two meshes, talos_hat 22 -> 7, hat_3r_min_time 60 -> 60; docs/measurements.md)
 MESH_WARM_START = {**LAZY_WARM_START, **{option: 1e-5 for option in (
     "warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push", "warm_start_slack_bound_frac",
     "warm_start_mult_bound_push")}}
@@ -786,23 +786,24 @@ def transcribe_and_solve(
         mask = None
     spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
     first = (warm_start, scales)  # where a round restarts when the last one went through the body
-    # the next round's candidates: (rows, warm start, scales, the last round's NLP and solution
-    # whose multipliers warm-start it); two when a race between restarting and continuing is run
-    candidates, restarts = [(constraint, warm_start, scales, None)], [True]
+    # the next round's candidates: (whether it restarts from ``first``, and its rows, warm start,
+    # scales, the last round's NLP and solution whose multipliers warm-start it); two when a race
+    # between restarting and continuing is run
+    candidates = [(True, (constraint, warm_start, scales, None))]
     races = []
     for round_ in range(1, 100):
         prepared = [_prepare_round(task, scheme, fractions, mask, backend, options, solver, lazy, duals, *candidate)
-                    for candidate in candidates]
+                    for _, candidate in candidates]
         spent["build"] += time.perf_counter() - t_build
         if len(prepared) == 1:
-            (nlp, solve), constraint = prepared[0], candidates[0][0]
+            (nlp, solve), constraint = prepared[0], candidates[0][1][0]
             sol = solve(on_iteration)
             spent["build"] += sol.build_time_s
             spent["solve"] += sol.solve_time_s
         else:
-            index, sol, record = _race(prepared, round_, restarts)
+            index, sol, record = _race(prepared, round_, [restart for restart, _ in candidates])
             races.append(record)
-            nlp, constraint = prepared[index][0], candidates[index][0]
+            nlp, constraint = prepared[index][0], candidates[index][1][0]
             spent["build"] += sol.build_time_s
             spent["solve"] += record["wall_s"] - sol.build_time_s  # the race's wall time, not one entrant's
         spent["iterations"] += sol.iterations
@@ -823,9 +824,8 @@ def transcribe_and_solve(
         choices = rows.next_rounds(constraint, values, missing, round_, allowed,
                                    race=(not task.planar if racing is None else racing) and not refined) \
             if missing.any() else [(constraint, False)]
-        candidates = [(rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol))
+        candidates = [(restart, (rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol)))
                       for rows_, restart in choices]
-        restarts = [restart for _, restart in choices]
     if round_ > 1:  # the effort of every round, not only the last
         sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6, sol.x)

@@ -107,6 +107,7 @@ def next_rounds(constraint: PathConstraint, values: np.ndarray, missing: np.ndar
     :data:`RESTART_DEPTH_M` and :data:`RACE_DEPTH_M` deep gives both: the restart first (it wins
     ties), then the continuation, to be solved side by side (``planners.race``)."""
     depth = deepest(constraint, values, missing)
+
     def carry_on():
         return with_rows(constraint, missing, round_, allowed, values if REACTIVATE else None), False
 

@@ -89,17 +89,19 @@ def carried(point: DualPoint, new) -> tuple[np.ndarray, np.ndarray]:
     middles = (k_new[:-1] + k_new[1:]) / 2
     interval_map = np.clip(np.searchsorted(point.knot_times, middles) - 1, 0, len(point.knot_times) - 2)
     interval_ratio = np.diff(k_new) / np.diff(point.knot_times)[interval_map]
-    # a knot of the new mesh that was one of the old mesh's (None: a new knot, inside an old interval)
-    old_knot = {j: int(np.flatnonzero(np.isclose(point.knot_times, t, rtol=0, atol=1e-12))[0])
-                for j, t in enumerate(k_new) if np.isclose(point.knot_times, t, rtol=0, atol=1e-12).any()}
+    # per knot of the new mesh that was one of the old mesh's, that old knot (a new knot, inside an
+    # old interval, has none)
+    same = np.isclose(k_new[:, None], point.knot_times[None, :], rtol=0, atol=1e-12)
+    old_knot = {int(j): int(np.argmax(same[j])) for j in np.flatnonzero(same.any(axis=1))}
     lam_nodes = point.lam_x_nodes[:, node_map] * node_ratio[None, :]
     lam_x = lam_nodes.ravel("F")
     if point.lam_duration is not None:
         lam_x = np.concatenate([lam_x, [point.lam_duration]])
     integrating = {f"collocation {i}" for i in new.scheme.integrating_defects()}
     old = dict(zip(point.keys, point.lam_g))
-    lam_g = np.zeros(len(new.constraint_keys()))
-    for i, (key, kind) in enumerate(zip(new.constraint_keys(), new.constraint_columns())):
+    keys = new.constraint_keys()
+    lam_g = np.zeros(len(keys))
+    for i, (key, kind) in enumerate(zip(keys, new.constraint_columns())):
         ident, row, column = key
         name = ident[1] if ident[0] == "block" else ""
         if name == "acceleration continuity":  # per knot (Radau): a new knot has no old row
