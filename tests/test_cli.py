@@ -155,9 +155,17 @@ def test_profile_prints_where_the_solve_time_went(tmp_path):
     timings = json.loads((tmp_path / "tutorial_bare_arm" / "timings.json").read_text())["planners"]["collocation"]
     report = json.loads((tmp_path / "tutorial_bare_arm" / "report.json").read_text())["planners"]["collocation"]
     split = timings["split"]
-    # Ipopt evaluates the exact Hessian once per iteration: the split comes from this very solve
+    # the bare arm's plan comes from three meshes (refinement): the report counts every solve's
+    # iterations, as the refinement's own history does (another path through the code)
+    rounds = json.loads((tmp_path / "tutorial_bare_arm" / "report.json").read_text())["refinement"]["rounds"]
+    assert len(report["solves"]) == len(rounds) >= 2
+    assert report["iterations"] == sum(r["iterations"] for r in rounds) == sum(s["iterations"] for s in report["solves"])
+    # Ipopt evaluates the exact Hessian once per iteration: the split sums those very solves
     assert split["calls"]["nlp_hess_l"] == report["iterations"]
-    assert 0 < split["function_eval_s"] < split["t_wall_total"]
+    assert 0 < split["function_eval_s"] < split["t_wall_total"] <= timings["solve_time_s"]
+    assert timings["solve_time_s"] == pytest.approx(sum(s["solve_s"] for s in timings["solves"]))
+    assert "the solves that led to the plan" in result.stdout and "the run's phases" in result.stdout
+    assert "mesh refinement" in json.loads((tmp_path / "tutorial_bare_arm" / "timings.json").read_text())["phases_s"]
 
 
 def test_the_command_line_and_a_solve_without_plots_do_not_load_matplotlib():

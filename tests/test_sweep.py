@@ -70,7 +70,7 @@ def test_cluster_gives_the_serial_figures(tmp_path, client):
             for key in ("effort", "duration_s", "peak_torque", "final_position_error_m", "max_interval_defect_q_rad"):
                 assert np.allclose(entry[key], ours[key], rtol=1e-9, atol=0), (name, key, entry[key], ours[key])
             assert entry["feasible"] == ours["feasible"] and entry["violations"] == ours["violations"]
-        assert report["planners"]["collocation"]["iterations"] == serial.result.iterations
+        assert report["planners"]["collocation"]["iterations"] == serial.result.total_iterations  # every mesh's
     rows = list(csv.DictReader((tmp_path / "out" / "sweep.csv").open()))
     assert [r["goal.position_m[1]"] for r in rows] == ["0.45", "0.45", "0.5", "0.5"]
     assert {r["status"] for r in rows} == {"ok"} and all(float(r["collocation_effort"]) > 0 for r in rows)

@@ -245,22 +245,34 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     for hint in duration_hint(problem, task.model, task.q_start, goal[0].q):
         hints.append(hint)
         warn(hint)
+    prepared_s = time.perf_counter() - started  # the model, the goal's IK and the prechecks
     with stages(tell):
         plans = plan(task, goal, on_iteration, check=check)
+    if "phases_s" in plans.timings:
+        plans.timings["phases_s"] = {"model, goal IK and prechecks": round(prepared_s, 3), **plans.timings["phases_s"]}
     optimum = plans.result
     baseline_solver = {"solve_time_s": None, "iterations": None, "solver_status": "closed form",
                        "ik_branch": plans.baseline.goal_solution.branch}
-    solver = {"solve_time_s": optimum.solve_time_s, "build_time_s": optimum.build_time_s,
-              "iterations": optimum.iterations, "solver_status": optimum.status, "solver_backend": optimum.backend,
+    # the effort of every solve that led to the plan (the chosen start's lazy rounds, the refined
+    # meshes), not only the last one's: Talos's last solve is 7 of its 138 iterations
+    solver = {"solve_time_s": optimum.total_solve_time_s, "build_time_s": optimum.build_time_s,
+              "iterations": optimum.total_iterations, "solver_status": optimum.status,
+              "solver_backend": optimum.backend,
+              **({"solves": [{k: v for k, v in s.items() if k not in ("solve_s", "split")} for s in optimum.solves]}
+                 if optimum.solves else {}),
               **({"compiled_code": optimum.compiled} if optimum.compiled is not None else {})}
     baseline_record, baseline_times = split_timings(baseline_solver)
     record, times = split_timings(solver)
     planners = {"baseline": planner_entry(plans.baseline_verdict, baseline_record),
                 "collocation": planner_entry(plans.verdict, record)}
     report = build_report(problem, source, planners, {**plans.extra, **({"warnings": hints} if hints else {})})
-    from hatopt.planners.backends import time_split
+    from hatopt.planners.backends import summed_splits, time_split
 
-    timings = {"planners": {"baseline": baseline_times, "collocation": {**times, "split": time_split(optimum.stats)}},
+    split = summed_splits([s["split"] for s in optimum.solves]) if optimum.solves else time_split(optimum.stats)
+    solves = [{k: s[k] for k in ("intervals", "round", "constraints", "iterations", "solve_s", "raced")}
+              for s in optimum.solves]
+    timings = {"planners": {"baseline": baseline_times,
+                            "collocation": {**times, "split": split, **({"solves": solves} if solves else {})}},
                **plans.timings, "wall_time_s": time.perf_counter() - started}
     return Result(problem, source, report, timings,
                   PlannerResult("baseline", plans.baseline.trajectory, plans.baseline_verdict, baseline_record),

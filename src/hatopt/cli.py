@@ -194,12 +194,15 @@ def _summary(report: dict, timings: dict | None = None) -> Table:
     return table
 
 
-def _profile(timings: dict) -> Table:
-    """Where the optimiser's solve went: each NLP function's evaluations, and the rest."""
+def _profile(timings: dict) -> list[Table]:
+    """Where the optimiser's solves went (each NLP function's evaluations, and the rest, summed
+    over every solve that led to the plan), each of those solves, and the run's phases."""
     record = timings["planners"]["collocation"]
     split = record["split"]
-    table = Table(title=f"where the solve's {split['t_wall_total']:.3f} s went (build {record['build_time_s']:.3f} s "
-                        "before it)")
+    solves = record.get("solves") or []
+    count = f", {len(solves)} solves" if len(solves) > 1 else ""
+    table = Table(title=f"where the solves' {split['t_wall_total']:.3f} s went{count} (build "
+                        f"{record['build_time_s']:.3f} s of the last mesh before it)")
     for column in ("part", "s", "share", "calls"):
         table.add_column(column, justify="left" if column == "part" else "right", no_wrap=True)
     total = split["t_wall_total"] or float("nan")
@@ -207,7 +210,25 @@ def _profile(timings: dict) -> Table:
         table.add_row(f"evaluations: {name}", f"{seconds:.3f}", f"{seconds / total:.0%}", str(split["calls"].get(name, "")))
     table.add_row("solver + linear algebra (KKT factorisation)", f"{split['ipopt_s']:.3f}",
                   f"{split['ipopt_s'] / total:.0%}", "")
-    return table
+    tables = [table]
+    if len(solves) > 1:
+        each = Table(title="the solves that led to the plan (lazy clearance rounds, refined meshes)")
+        for column in ("intervals", "round", "constraints", "iterations", "s", "ms/iteration"):
+            each.add_column(column, justify="right", no_wrap=True)
+        for s in solves:
+            each.add_row(str(s["intervals"]), f"{s['round']}{' raced' if s.get('raced') else ''}",
+                         str(s["constraints"]), str(s["iterations"]), f"{s['solve_s']:.3f}",
+                         f"{1000 * s['solve_s'] / max(s['iterations'], 1):.1f}")
+        tables.append(each)
+    if timings.get("phases_s"):
+        phases = Table(title=f"the run's phases (wall time {timings.get('wall_time_s', float('nan')):.1f} s "
+                             "before the files)")
+        for column in ("phase", "s"):
+            phases.add_column(column, justify="left" if column == "phase" else "right", no_wrap=True)
+        for name, seconds in timings["phases_s"].items():
+            phases.add_row(name, f"{seconds:.2f}")
+        tables.append(phases)
+    return tables
 
 
 def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None,
@@ -265,7 +286,8 @@ def _solve_one(path: str, out_dir: Path, plots: bool, backend=None, compile=None
         err.print(f"note: {compiled['note']}", soft_wrap=True)
     out.print(_summary(outcome.report, outcome.timings))
     if profile:
-        out.print(_profile(outcome.timings))
+        for table in _profile(outcome.timings):
+            out.print(table)
     out.print(f"wrote {len(outcome.files)} files to {outcome.folder}/")
     return (EXIT_FEASIBLE if outcome.feasible else EXIT_INFEASIBLE), outcome.report
 

@@ -44,7 +44,7 @@ def sweep(problem: Problem, points: int = DEFAULT_POINTS, factor: float = DEFAUL
             fixed = free.with_problem(problem.model_copy(update={"duration_s": duration}))
             run = plan(fixed, goal)  # warm-started from the baseline, both judged, as `hatopt solve`
             rows.append(_row(duration, run.verdict.effort, run.verdict.feasible, run.verdict.violations,
-                             run.result.iterations, run.result.status, run.baseline_verdict))
+                             run.result.total_iterations, run.result.status, run.baseline_verdict))
             if on_point is not None:
                 on_point(i + 1, points)
     return {"problem": problem.name, "minimum_time_s": t_star, "factor": factor, "points": rows}

@@ -170,18 +170,37 @@ class Plans:
         return self.task.model
 
 
+class Phases:
+    """Wall seconds of a run's consecutive phases, by name (timings.json's ``phases_s``)."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def end(self, name: str) -> None:
+        """The phase since the last ``end`` is over: record it under ``name`` (nothing if empty)."""
+        now = time.perf_counter()
+        if name:
+            self.seconds[name] = round(self.seconds.get(name, 0.0) + now - self._last, 3)
+        self._last = now
+
+
 def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check: bool = False) -> Plans:
     """Run both planners on ``task`` (goal: from :func:`~hatopt.checks.diagnose.precheck`) and verify
     both; with ``judge_baseline=False`` the baseline only warm-starts the optimiser (sweeps);
     with ``check`` the optimum is re-solved on twice its mesh with another scheme
     (``extra["optimality_check"]``, see ``planners.optimality``)."""
     problem = task.problem
+    phases = Phases()
     duration, shortest_quintic = baseline_duration(task, goal)
     baseline = plan_baseline(task, goal, duration)
+    phases.end("baseline quintic")
     constraint = path_constraint(task)
+    phases.end("clearance rows (proxies, pairs, functions)" if constraint is not None else "")
     extra = {"ik_solutions": [{"branch": s.branch, "q_rad": s.q.tolist()} for s in baseline.ik_solutions]}
-    timings: dict = {}
+    timings: dict = {"phases_s": phases.seconds}
     chosen, refined = _best_start(task, goal, baseline, duration, constraint, on_iteration, extra, timings)
+    phases.end("optimiser on the file's mesh" + (" (every start)" if problem.multistart is not None else ""))
     if problem.refine is not None:
         refine = problem.refine
         if refined is None:
@@ -192,10 +211,12 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
                                "rounds": refined.history, "intervals": len(refined.fractions),
                                **({"stopped": refined.stopped} if not refined.converged else {})}
+        phases.end("mesh refinement")
     else:
         result = chosen
 
     baseline_verdict, verdict = _verify_both(task, baseline.trajectory if judge_baseline else None, result)
+    phases.end("verification (both plans)")
     if task.free_time:
         extra["minimum_time"] = minimum_time_summary(result, shortest_quintic)
     # what the optimum is made of: each term's value (own units), weight, scale and share
@@ -208,6 +229,7 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     if check:
         stage("checking the optimum on twice the mesh with Radau 3")
         extra["optimality_check"] = optimality_check(task, result, constraint)
+        phases.end("optimality check")
     return Plans(task, baseline, result, baseline_verdict, verdict, extra, timings)
 
 

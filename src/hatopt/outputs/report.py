@@ -65,6 +65,20 @@ def check_destination(folder: str | Path, source: str) -> None:
     raise OutputCollision(folder, previous, source)
 
 
+def _solve_lines(entry: dict) -> list[str]:
+    """report.md's list of the NLP solves that led to the optimum, when there was more than one
+    (lazy clearance rounds, refined meshes): the planner table's iterations are their sum."""
+    solves = entry.get("solves") or []
+    if len(solves) < 2:
+        return []
+    lines = [f"**Solves** that led to the optimum ({len(solves)}; the iterations above are their sum; "
+             "their times are in timings.json):", "",
+             "| mesh (intervals) | round | constraints | iterations |", "|---|---|---|---|"]
+    lines += [f"| {s['intervals']} | {s['round']}{' (raced)' if s.get('raced') else ''} | {s['constraints']} "
+              f"| {s['iterations']} |" for s in solves]
+    return lines + [""]
+
+
 def split_timings(solver: dict) -> tuple[dict, dict]:
     """A planner's solver record without what depends on the machine or the run, and that part."""
     kept = {k: v for k, v in solver.items() if k not in TIMING_KEYS}
@@ -292,6 +306,7 @@ def markdown(report: dict, figures=()) -> str:
         lines.append("")
         if refinement.get("stopped"):
             lines += [f"Refinement stopped: {refinement['stopped']}.", ""]
+    lines += _solve_lines(report["planners"].get("collocation", {}))
     lines += _optimum_lines(report)
     for note in report.get("notes", []):
         lines.append(f"> {note}")

@@ -193,6 +193,18 @@ def time_split(stats: dict) -> dict:
             "calls": {k: int(stats[f"n_call_{k}"]) for k in FUNCTION_EVAL_KEYS if f"n_call_{k}" in stats}}
 
 
+def summed_splits(splits: list[dict]) -> dict:
+    """:func:`time_split`'s record over several solves (a plan's lazy rounds and refined meshes)."""
+    total = {"t_wall_total": 0.0, "function_eval_s": 0.0, "ipopt_s": 0.0, "parts": {}, "calls": {}}
+    for split in splits:
+        for key in ("t_wall_total", "function_eval_s", "ipopt_s"):
+            total[key] += split.get(key, 0.0)
+        for group in ("parts", "calls"):
+            for name, value in split.get(group, {}).items():
+                total[group][name] = total[group].get(name, 0) + value
+    return total
+
+
 def describe_status(status: str) -> str:
     """A solver's status code followed by what it means."""
     return f"{status} ({STATUS_WORDS[status]})" if status in STATUS_WORDS else status

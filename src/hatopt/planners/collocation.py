@@ -41,7 +41,7 @@ import numpy as np
 
 from hatopt import forked
 from hatopt.planners import mesh_duals, race
-from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp
+from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp, time_split
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
 from hatopt.planners.node_derivatives import NodeRows, inverse_dynamics_functions
@@ -122,6 +122,11 @@ def _free_threads(columns: int) -> int:
     return max(1, min(forked.usable_cores(), columns))
 
 
+MAX_KEPT_SUBSETS = 2  # RowSubsets.of keeps this many functions' subsets (most recent last)
+MAX_KEPT_SUBSET_FUNCTIONS = 2000  # and each at most this many subsets' functions
+_ROW_SUBSETS: list = []
+
+
 class RowSubsets:
     """Functions of q giving only some rows of an SX path-constraint function, one per row subset.
 
@@ -135,7 +140,22 @@ class RowSubsets:
         self._rows = ca.vertsplit(function(self._q))
         self._by_subset: dict = {}
 
+    @classmethod
+    def of(cls, function) -> "RowSubsets":
+        """The subsets of ``function``, built once for the last few functions: a path constraint's
+        lazy rounds and refined meshes share its function (Talos: 0.2 s to inline its rows, and
+        each node's subset function, per round otherwise)."""
+        for index, (known, subsets) in enumerate(_ROW_SUBSETS):
+            if known is function:
+                _ROW_SUBSETS.append(_ROW_SUBSETS.pop(index))
+                return subsets
+        _ROW_SUBSETS.append((function, cls(function)))
+        del _ROW_SUBSETS[:-MAX_KEPT_SUBSETS]
+        return _ROW_SUBSETS[-1][1]
+
     def __call__(self, rows: tuple[int, ...]):
+        if rows not in self._by_subset and len(self._by_subset) >= MAX_KEPT_SUBSET_FUNCTIONS:
+            self._by_subset.clear()  # kept across rounds, not without bound (G1: thousands of nodes' subsets)
         if rows not in self._by_subset:
             self._by_subset[rows] = ca.Function("rows", [self._q], [ca.vertcat(*[self._rows[r] for r in rows])])
         return self._by_subset[rows]
@@ -155,6 +175,9 @@ class CollocationResult:
     clearance_rows: dict | None = None  # lazy clearance: rows imposed, rows in all, solves (planners.lazy)
     limit_rows: dict | None = None  # lazy between-node limits: intervals imposed, in all, solves (planners.lazy_limits)
     duals: object = None  # planners.mesh_duals.DualPoint: the multipliers, to warm-start a refined mesh
+    # every NLP solve that led to this result, in order (lazy rounds; refined meshes after the first,
+    # added by planners.refine): intervals, round, constraints, iterations, seconds, time split
+    solves: list[dict] = field(default_factory=list)
 
     success = property(lambda self: self.solution.success)
     status = property(lambda self: self.solution.status)
@@ -167,6 +190,23 @@ class CollocationResult:
     @property
     def duration_s(self) -> float:
         return self.trajectory.duration
+
+    @property
+    def total_iterations(self) -> int:
+        """The iterations of every solve that led to this result (:attr:`solves`)."""
+        return sum(record["iterations"] for record in self.solves) if self.solves else self.iterations
+
+    @property
+    def total_solve_time_s(self) -> float:
+        """The seconds of every solve that led to this result (a race: its wall time)."""
+        return sum(record["solve_s"] for record in self.solves) if self.solves else self.solve_time_s
+
+
+def solve_record(nlp, sol: NlpSolution, round_: int, solve_s: float, raced: bool = False) -> dict:
+    """One solve's entry in :attr:`CollocationResult.solves`."""
+    return {"intervals": int(nlp.N), "round": round_, "constraints": int(np.size(sol.g)),
+            "iterations": int(sol.iterations), "solve_s": float(solve_s), "raced": raced,
+            "split": time_split(sol.stats or {})}
 
 
 def pose_error(sym: SymbolicModel, frame: str, q, position, rotation, oriented: bool, planar: bool):
@@ -342,7 +382,7 @@ class Transcription:
         if active is None:
             active = constraint.allowed(self.node_times(1.0))
         at_node = {}  # per node that carries imposed rows: row -> g_row there, only the imposed rows
-        subsets = RowSubsets(constraint.function)
+        subsets = RowSubsets.of(constraint.function)
         for k in np.flatnonzero(active.any(axis=0)):
             rows = tuple(int(r) for r in np.flatnonzero(active[:, k]))
             at_node[int(k)] = dict(zip(rows, ca.vertsplit(subsets(rows)(self.Q[:, int(k)]))))
@@ -790,7 +830,7 @@ def transcribe_and_solve(
     # scales, the last round's NLP and solution whose multipliers warm-start it); two when a race
     # between restarting and continuing is run
     candidates = [(True, (constraint, warm_start, scales, None))]
-    races = []
+    races, solves = [], []
     for round_ in range(1, 100):
         prepared = [_prepare_round(task, scheme, fractions, mask, backend, options, solver, lazy, duals, *candidate)
                     for _, candidate in candidates]
@@ -800,12 +840,14 @@ def transcribe_and_solve(
             sol = solve(on_iteration)
             spent["build"] += sol.build_time_s
             spent["solve"] += sol.solve_time_s
+            solves.append(solve_record(nlp, sol, round_, sol.solve_time_s))
         else:
             index, sol, record = _race(prepared, round_, [restart for restart, _ in candidates])
             races.append(record)
             nlp, constraint = prepared[index][0], candidates[index][1][0]
             spent["build"] += sol.build_time_s
             spent["solve"] += record["wall_s"] - sol.build_time_s  # the race's wall time, not one entrant's
+            solves.append(solve_record(nlp, sol, round_, record["wall_s"] - sol.build_time_s, raced=True))
         spent["iterations"] += sol.iterations
         trajectory = nlp.trajectory(sol.x)
         if not (lazy or lazy_limits) or not sol.success:
@@ -843,4 +885,5 @@ def transcribe_and_solve(
         terms=nlp.term_values(sol.x),
         duals=mesh_duals.dual_point(nlp, sol) if task.problem.refine is not None and backend.name == "ipopt"
         and isinstance(nlp.layout, Plain) and sol.lam_x is not None else None,
+        solves=solves,
     )

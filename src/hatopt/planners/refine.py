@@ -14,7 +14,7 @@ tolerance or a cap (rounds, intervals) is reached.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -47,6 +47,7 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
     history = []
     guess, scales = warm_start, (first.scales if first is not None else None)
     duals = None
+    solves = []  # every mesh's solves, in order: the refined result carries them all
     for round_ in range(max_rounds + 1):
         # later rounds start next to their optimum, which Ipopt's adaptive barrier update (the
         # default) takes as it is; the monotone one begins at mu_init 0.1 and wanders off it (on
@@ -56,6 +57,8 @@ def solve_refined(task: Task, warm_start: Trajectory, tolerance: float, max_roun
         else:
             result = transcribe_and_solve(task, guess, on_iteration, fractions, path_constraint, scales,
                                           refined=round_ > 0, duals=duals)
+        solves += result.solves
+        result = replace(result, solves=list(solves))
         scales = result.scales  # every round minimises the same objective, scaled by the baseline
         duals = result.duals  # and starts from the last mesh's multipliers (planners.mesh_duals)
         estimate = worst_interval_gaps(model, result.trajectory,
