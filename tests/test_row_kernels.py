@@ -134,13 +134,17 @@ def _lazy_round(name: str, intervals: int, share: float, seed: int):
     rng = np.random.default_rng(seed)
     constraint = replace(constraint, active=allowed & (rng.random(allowed.shape) < share))
     nlp = Transcription(task, scheme, fractions, warm, path_constraint=constraint)
-    return nlp, constraint, nlp.kernel_rows(), rng
+    # the same round with the kernel rows' values left to the kernels (as Ipopt's rounds are built)
+    deferred = Transcription(task, scheme, fractions, warm, path_constraint=constraint, kernel_values=True)
+    return nlp, constraint, nlp.kernel_rows(), rng, deferred
 
 
-def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng):
+def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng, deferred):
     """Ipopt's jac_g and hess_lag with ``kernels`` equal those differentiated symbolically, value
     for value at perturbed iterates, and the Jacobian's structure too (structural zeros left out:
-    MUMPS sees the same KKT pattern; a denser one took hat_3r_min_time to the iteration cap)."""
+    MUMPS sees the same KKT pattern; a denser one took hat_3r_min_time to the iteration cap). The
+    ``deferred`` transcription (kernel rows as placeholders, their values from the kernels) gives
+    the same constraint values, Jacobian and Hessian, and its expressions really lack those rows."""
     from hatopt.planners.backends import _derivatives
 
     x, p = nlp.variables(), nlp.parameters()
@@ -148,6 +152,10 @@ def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng):
     nodes = nlp.inverse_dynamics_rows()
     ours = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, kernels)
     symbolic = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, None)
+    xd, g_placeholders = deferred.variables(), deferred.constraints()[0]
+    left_out = _derivatives(xd, deferred.parameters(), deferred.objective, g_placeholders, deferred.first_path_row,
+                            deferred.inverse_dynamics_rows(), deferred.kernel_rows(), kernel_values=True)
+    kernel_slice = slice(nlp.first_path_row, nlp.first_path_row + kernels.size)
     for _ in range(2):
         xv = nlp.initial_guess() + rng.normal(0, 0.1, x.shape[0])
         pv, lf, lg = nlp.parameter_values(), rng.normal(), rng.normal(0, 1, g.shape[0])
@@ -158,28 +166,38 @@ def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng):
         assert np.abs(jac_ref[nlp.first_path_row :]).max() > 0.1  # the path rows compared, not only zeros
         assert np.allclose(jac, jac_ref, rtol=1e-10, atol=1e-12)
         assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
+        g_ref = np.array(ca.Function("g", [x, p], [g])(xv, pv)).ravel()
+        g_ours, jac_ours = left_out["jac_g"](xv, pv)
+        assert np.array(ca.Function("g", [xd, deferred.parameters()], [g_placeholders])(xv, pv))[kernel_slice].max() \
+            == 0.0 < np.abs(g_ref[kernel_slice]).max()  # placeholders there, the kernels fill them in
+        assert np.allclose(np.array(g_ours).ravel(), g_ref, rtol=1e-12, atol=1e-13)
+        problem = left_out["problem"]  # the g that Ipopt evaluates alone (nlp_g)
+        g_alone = ca.Function("nlp_g", [problem["x"], problem["p"]], [problem["g"]])(xv, pv)
+        assert np.allclose(np.array(g_alone).ravel(), g_ref, rtol=1e-12, atol=1e-13)
+        assert np.allclose(np.array(jac_ours.full()), jac_ref, rtol=1e-10, atol=1e-12)
+        assert np.allclose(np.array(left_out["hess_lag"](xv, pv, lf, lg).full()), hess_ref, rtol=1e-10, atol=1e-11)
 
 
 @pytest.mark.slow
 def test_talos_hat_derivatives_with_kernels_are_the_symbolic_ones():
     """Talos's hat problem on 4 intervals, 5 % of its clearance rows imposed at random: the
     capsule kernels give the symbolic derivatives (the descent rows stay symbolic)."""
-    nlp, constraint, kernels, rng = _lazy_round("talos_hat", 4, 0.05, 1)
+    nlp, constraint, kernels, rng, deferred = _lazy_round("talos_hat", 4, 0.05, 1)
     assert kernels is not None and 500 < kernels.size < int(constraint.active.sum())
-    _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng)
+    _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng, deferred)
 
 
 def test_planar_scene_rows_are_kernels_with_the_symbolic_derivatives():
     """hat_3r on 6 intervals, a third of its clearance and descent rows imposed at random: every
     imposed path row is a kernel (``planners.planar_kernels``: the clearance rows by kind,
     compiled; the descent's row by row, interpreted), with the symbolic derivatives."""
-    nlp, constraint, kernels, rng = _lazy_round("hat_3r", 6, 0.33, 3)
+    nlp, constraint, kernels, rng, deferred = _lazy_round("hat_3r", 6, 0.33, 3)
     assert constraint.kernels.rows == len(constraint.names)
     assert kernels is not None and kernels.size == int(constraint.active.sum()) > 50
     worth = constraint.kernels.compiled_kinds()
     descent = [name.startswith("descent/") for name in constraint.names]
     assert [worth[k] for k in constraint.kernels.kind] == [not d for d in descent]
-    _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng)
+    _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng, deferred)
     from hatopt.planners.compiled import find_compiler
 
     _, _, record = row_kernels.kernel_derivatives(constraint.kernels)

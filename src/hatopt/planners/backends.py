@@ -396,7 +396,8 @@ _BASE_DERIVATIVES: OrderedDict = OrderedDict()
 MAX_CACHED_BASES = 2
 
 
-def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_rows=None, oracle=None) -> dict:
+def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_rows=None, oracle=None,
+                 kernel_values: bool = False) -> dict:
     """Ipopt's ``jac_g`` and ``hess_lag`` for an NLP whose constraints from ``first_path_row`` on
     are path rows, each a function of one node's q only (clearance; ``Transcription``), and whose
     ``node_rows`` (``node_derivatives.NodeRows``, or None) are the same function of each node; the
@@ -409,7 +410,9 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
     one compiled function of one node, mapped; the rest of the NLP (the limits, pose, objective:
     the same in every lazy round on one mesh) is differentiated once and kept, and the path rows
     apart, where each row's derivatives involve only its node's q. The sum is the same exact
-    Hessian; only the build and the evaluations are cheaper.
+    Hessian; only the build and the evaluations are cheaper. With ``kernel_values`` the kernel
+    rows of ``g`` are placeholders (``Transcription(kernel_values=True)``) and their values come
+    from the kernels too (Talos: 1.1 s a run of inlining their expressions saved).
 
     Returns nlpsol's options ``jac_g``, ``hess_lag`` and ``grad_f``, and ``problem``: the NLP
     over MX symbols calling an SX function of f and ``oracle`` (``compiled.nlp_function`` of the
@@ -443,7 +446,9 @@ def _derivatives(x, p, f, g, first_path_row: int | None, node_rows=None, kernel_
         jac_rows = ca.vertcat(jac_rows[: node_span[0], :], jac_nodes, jac_rows[node_span[0] :, :])
         hessian = hessian + node_rows.hessian_of(X, LG[node_span[0] : node_span[1]])
     if kernel_rows is not None:
-        jac_kernels, hess_kernels = kernel_rows.jacobian_and_hessian(X, LG[end : end + kernel_rows.size])
+        values, jac_kernels, hess_kernels = kernel_rows.values_jacobian_and_hessian(X, LG[end : end + kernel_rows.size])
+        if kernel_values:  # the transcription left these rows' values to their kernels
+            g_value = ca.vertcat(g_value[:end], values, g_value[end + kernel_rows.size :])
         jac_rows = ca.vertcat(jac_rows, jac_kernels)
         hessian = hessian + hess_kernels
         end += kernel_rows.size
@@ -475,6 +480,13 @@ def _compiled_record(parts: list) -> dict | None:
             **({"note": notes[0]} if notes else {})}
 
 
+def evaluates_kernel_values(backend: "Backend", options: dict, compile: bool) -> bool:
+    """Whether a solve with these settings evaluates a transcription's kernel rows from their kernels
+    (the split derivatives with row kernels), so that the transcription may leave them out
+    (``Transcription(kernel_values=True)``)."""
+    return ROW_KERNELS and STRUCTURED and _exact_ipopt(backend.name, backend.nlp_options(0, options), compile)
+
+
 def _exact_ipopt(backend: str, nlp_options: dict, compile: bool) -> bool:
     """Whether the solver takes the split derivatives (:func:`_derivatives`): Ipopt, uncompiled,
     with the exact Hessian."""
@@ -483,7 +495,7 @@ def _exact_ipopt(backend: str, nlp_options: dict, compile: bool) -> bool:
 
 
 def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool, first_path_row: int | None = None,
-                   node_rows=None, kernel_rows=None):
+                   node_rows=None, kernel_rows=None, kernel_values: bool = False):
     """The solver of this NLP structure and these options, built once per process.
 
     The NLP's problem data are parameters (see ``Transcription``), so variants of a problem
@@ -500,6 +512,8 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     cheap = json.dumps({"backend": backend, "options": nlp_options, "compile": compile, "split": split,
                         "nodes": None if node_rows is None else node_rows.first_row,
                         "kernels": None if kernel_rows is None else kernel_rows.size,
+                        # placeholders in the oracle: which rows they stand for is not in its hash
+                        "kernel_values": kernel_rows.identity() if kernel_values else None,
                         "sizes": [problem["x"].numel(), problem["g"].shape[0], problem["p"].numel()],
                         "instructions": oracle.n_instructions()}, sort_keys=True)
     exact = library_key(backend, problem, nlp_options, oracle) if compile else None
@@ -515,7 +529,7 @@ def _cached_solver(backend: str, problem: dict, nlp_options: dict, compile: bool
     compiled = None
     if split:
         derivatives = _derivatives(problem["x"], problem["p"], problem["f"], problem["g"], first_path_row, node_rows,
-                                   kernel_rows, oracle)
+                                   kernel_rows, oracle, kernel_values)
         split_problem = derivatives.pop("problem")
         solver = ca.nlpsol("hat_placement", backend, split_problem, {**options, **derivatives})
         compiled = _compiled_record([(node_rows, "inverse dynamics per node"),
@@ -612,8 +626,12 @@ def _solve_nlp_once(nlp, backend: Backend, max_iter: int, options: dict, on_iter
         first_path_row = getattr(nlp, "first_path_row", None) if STRUCTURED else None
         kernel_rows = nlp.kernel_rows() if ROW_KERNELS and split and first_path_row is not None \
             and hasattr(nlp, "kernel_rows") else None
+        kernel_values = getattr(nlp, "kernel_values", False)
+        if kernel_values and (kernel_rows is None or not split):
+            raise ValueError("this transcription leaves its kernel rows' values to the split derivatives "
+                             "(kernel_values=True), which this solve does not use")
         solver, counter, compiled = _cached_solver(backend.name, problem, nlp_options, compile, first_path_row,
-                                                   node_rows, kernel_rows)
+                                                   node_rows, kernel_rows, kernel_values)
     build_time = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()

@@ -41,7 +41,7 @@ import numpy as np
 
 from hatopt import forked
 from hatopt.planners import mesh_duals, race
-from hatopt.planners.backends import BACKENDS, NlpSolution, solve_nlp, time_split
+from hatopt.planners.backends import BACKENDS, NlpSolution, evaluates_kernel_values, solve_nlp, time_split
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
 from hatopt.planners.node_derivatives import NodeRows, inverse_dynamics_functions
@@ -267,8 +267,12 @@ class Transcription:
 
     def __init__(self, task: Task, scheme: Scheme, fractions: np.ndarray, warm_start: Trajectory,
                  path_constraint: PathConstraint | None = None, scales: dict | None = None, layout=LAYOUTS["plain"],
-                 limit_mask: dict | None = None):
+                 limit_mask: dict | None = None, kernel_values: bool = False):
         self.task, self.problem, self.model, self.scheme = task, task.problem, task.model, scheme
+        # the kernel rows' values left to their kernels (zeros in the expressions here): only for a
+        # solver built with the split derivatives, which evaluates them (backends._derivatives)
+        self.kernel_values = kernel_values and isinstance(layout, Plain) and path_constraint is not None \
+            and path_constraint.kernels is not None
         self.limit_mask = limit_mask  # {kind: (N,) bool}: intervals whose between-node rows are imposed; None: all
         model = self.model
         self.fractions = np.asarray(fractions, float) / np.sum(fractions)
@@ -382,16 +386,21 @@ class Transcription:
         if active is None:
             active = constraint.allowed(self.node_times(1.0))
         at_node = {}  # per node that carries imposed rows: row -> g_row there, only the imposed rows
-        subsets = RowSubsets.of(constraint.function)
-        for k in np.flatnonzero(active.any(axis=0)):
-            rows = tuple(int(r) for r in np.flatnonzero(active[:, k]))
-            at_node[int(k)] = dict(zip(rows, ca.vertsplit(subsets(rows)(self.Q[:, int(k)]))))
+        symbolic = active.copy()
+        if self.kernel_values:  # the kernel rows (the first ones) are evaluated by their kernels
+            symbolic[: constraint.kernels.rows] = False
+        if symbolic.any():
+            subsets = RowSubsets.of(constraint.function)
+            for k in np.flatnonzero(symbolic.any(axis=0)):
+                rows = tuple(int(r) for r in np.flatnonzero(symbolic[:, k]))
+                at_node[int(k)] = dict(zip(rows, ca.vertsplit(subsets(rows)(self.Q[:, int(k)]))))
         instances = ([], [])  # (row, node) of every path constraint, in constraint order
         for row in np.flatnonzero(active.any(axis=1)):
             nodes = np.flatnonzero(active[row])
             instances[0].append(np.full(len(nodes), row))
             instances[1].append(nodes)
-            expr = ca.horzcat(*[at_node[int(k)][int(row)] for k in nodes])
+            expr = ca.SX.zeros(1, len(nodes)) if not symbolic[row].any() \
+                else ca.horzcat(*[at_node[int(k)][int(row)] for k in nodes])
             name = "descent" if names[row].startswith("descent/") else "clearance"
             self.blocks.append(_Block(name, expr, lower[[row]], np.array([np.inf]), "m", "node", nodes,
                                       row_names=[names[row]]))
@@ -738,7 +747,9 @@ def _prepare_round(task: Task, scheme: Scheme, fractions: np.ndarray, mask, back
     ``previous`` (the last round's NLP and solution) with its multipliers when the rows are lazy,
     or, in a round that starts from the first warm start (the first, or a restart), from ``duals``
     (the multipliers at that warm start, another mesh's solution: ``planners.mesh_duals``)."""
-    nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask)
+    # the warm starts' options below never choose the Hessian: the file's options decide (the file's win)
+    nlp = Transcription(task, scheme, fractions, warm_start, constraint, scales, backend.layout, mask,
+                        kernel_values=evaluates_kernel_values(backend, options, solver.compile))
     multipliers, round_options = None, options
     if previous is not None and backend.name == "ipopt" and lazy and LAZY_WARM_START:
         multipliers = carried_multipliers(*previous, nlp)

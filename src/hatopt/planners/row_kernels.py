@@ -18,6 +18,7 @@ interpreted.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -96,6 +97,12 @@ class KernelRows:
     def jacobian_and_hessian(self, x: ca.MX, lam: ca.MX) -> tuple[ca.MX, ca.MX]:
         """(d(rows)/dx, upper triangle of Σ lam_i d²(row_i)/dx²) for the NLP's x and the rows'
         multipliers ``lam`` (``size`` of them)."""
+        return self.values_jacobian_and_hessian(x, lam)[1:]
+
+    def values_jacobian_and_hessian(self, x: ca.MX, lam: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+        """The rows' values (``size`` x 1, in constraint order) with :meth:`jacobian_and_hessian`:
+        the values come out of the gradient kernels' call, so a transcription need not carry the
+        rows' expressions (``Transcription(kernel_values=True)``)."""
         gradients, hessians, self.compiled = kernel_derivatives(self.kernels, self.compile)
         n, nx = self.kernels.functions[0].size1_in(0), x.shape[0]
         # the Hessian gets a block at the nodes that carry rows only (a lazy round may impose rows
@@ -103,6 +110,7 @@ class KernelRows:
         carrying, node_index = np.unique(self.nodes, return_inverse=True)
         kinds = self.kernels.kind[self.rows]
         parts, position = [], np.empty((self.size, n), int)
+        row_values, value_at = [], np.empty(self.size, int)  # each kind's values, and where each instance's is
         used = np.zeros((self.size, n), bool)  # the q each instance depends on: the Jacobian's structure
         hessian_sum, start = 0, 0
         for kind in np.unique(kinds):
@@ -112,8 +120,10 @@ class KernelRows:
             index = (self.q_offsets[self.nodes[chosen]][:, None] + np.arange(n)[None, :]).ravel()
             q = ca.reshape(x[index.tolist()], n, count)
             p = ca.DM(self.kernels.params[:, self.rows[chosen]])
-            _, grad = gradients[kind].map(count)(q, p)
+            d, grad = gradients[kind].map(count)(q, p)
             parts.append(ca.vec(grad))
+            value_at[chosen] = sum(part.numel() for part in row_values) + np.arange(count)
+            row_values.append(ca.vec(d))
             position[chosen] = start + np.arange(count)[:, None] * n + np.arange(n)[None, :]
             start += count * n
             hess = hessians[kind].map(count)(q, p, ca.reshape(lam[chosen.tolist()], 1, count))
@@ -131,7 +141,17 @@ class KernelRows:
         block = hessians[0].sparsity_out(0)
         offsets = self.q_offsets[carrying]
         hessian = ca.sparsity_cast(ca.vec(ca.densify(hessian_sum)), block_diagonal(block, offsets, offsets, nx, nx))
-        return jacobian, hessian
+        return ca.vertcat(*row_values)[value_at.tolist()], jacobian, hessian
+
+    def identity(self) -> str:
+        """A digest of which rows at which nodes (and of which kernels' numbers) these are: two
+        NLPs whose kernel rows' values are left to the kernels differ in nothing else."""
+        digest = hashlib.sha256()
+        for array in (self.rows, self.nodes, self.q_offsets, self.kernels.kind, self.kernels.params):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        for function in self.kernels.functions:
+            digest.update(function.serialize().encode())
+        return digest.hexdigest()
 
 
 def _depends_on(function: ca.Function) -> np.ndarray:
