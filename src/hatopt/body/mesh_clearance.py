@@ -186,9 +186,13 @@ class MeshGate:
         hull[level == 1] = lower[level == 1]
         best, best_k = math.inf, int(np.argmin(lower))
         inside = 0  # mesh evaluations since a penetration was found
+        # the samples' bounds, inf once known on the meshes: the candidates for refinement. A new
+        # value v at k raises only the bounds below v - |C_j - C_k|, and every candidate's bound is
+        # >= this round's lowest, so only the samples with |C_j - C_k| < v - lowest can change:
+        # a window of the (nondecreasing) travel, the same bounds as raising all n each time
+        candidates = np.where(level == 2, np.inf, lower)
         while inside < self.depth_evaluations:
-            candidates = np.where(level == 2, np.inf, lower)
-            k = int(np.argmin(candidates))
+            k = int(candidates.argmin())
             bound = candidates[k]
             if not math.isfinite(bound):
                 break
@@ -198,17 +202,22 @@ class MeshGate:
                 value = hull[k] = self._hull(pair, placed, k)
                 counts[0] += 1
                 level[k] = 1
+                candidates[k] = max(bound, value)
             else:
                 value = self.signed(pair.first, pair.second, placed(pair.first, k), placed(pair.second, k),
                                     float(hull[k]))
                 counts[1] += 1
                 level[k] = 2
+                candidates[k] = np.inf
                 inside += best <= 0 or value <= 0
                 if value < best:
                     best, best_k = value, k
-            lower[k] = max(lower[k], value)
-            if travel is not None:
-                np.maximum(lower, value - np.abs(travel - travel[k]), out=lower)
+            if travel is not None and value > bound:
+                reach = value - bound
+                lo = int(travel.searchsorted(travel[k] - reach, "right"))
+                hi = int(travel.searchsorted(travel[k] + reach, "left"))
+                window = candidates[lo:hi]
+                np.maximum(window, value - np.abs(travel[lo:hi] - travel[k]), out=window)
         return float(best), best_k
 
     def _hull(self, pair: Pair, placed, k: int) -> float:
@@ -218,7 +227,7 @@ class MeshGate:
             fn = self._hull_fns[pair.first, pair.second] = coal.ComputeDistance(shapes[pair.first].geometry,
                                                                                  shapes[pair.second].geometry)
         self._result.clear()
-        return float(fn(_transform(placed(pair.first, k)), _transform(placed(pair.second, k)), self._request,
+        return float(fn(placed.transform(pair.first, k), placed.transform(pair.second, k), self._request,
                         self._result))
 
     def _travel(self, times: np.ndarray, sampled: dict):
@@ -273,6 +282,8 @@ class _Placements:
                 M = geom_data.oMg[i]
                 self._rot[i][k], self._pos[i][k] = M.rotation, M.translation
         self._fixed = {int(i): geom_data.oMg[int(i)].copy() for i in np.flatnonzero(~gate.body.moving)}
+        self._fixed_transforms = {i: _transform(M) for i, M in self._fixed.items()}
+        self._transforms: dict = {}  # (piece, sample) -> coal's transform, made on first use
         self._n = len(qs)
 
     def __len__(self) -> int:
@@ -280,6 +291,16 @@ class _Placements:
 
     def __call__(self, i: int, k: int) -> pin.SE3:
         return self._fixed[i] if i in self._fixed else pin.SE3(self._rot[i][k], self._pos[i][k])
+
+    def transform(self, i: int, k: int) -> coal.Transform3s:
+        """Piece ``i``'s placement at sample ``k`` as coal takes it, made once (a piece of the hand
+        meets every piece of the body at the same samples)."""
+        made = self._fixed_transforms.get(i)
+        if made is None:
+            made = self._transforms.get((i, k))
+        if made is None:
+            made = self._transforms[i, k] = coal.Transform3s(self._rot[i][k], self._pos[i][k])
+        return made
 
 
 def _transform(M: pin.SE3) -> coal.Transform3s:
