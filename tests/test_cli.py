@@ -180,3 +180,28 @@ def test_the_command_line_and_a_solve_without_plots_do_not_load_matplotlib():
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_the_command_line_gives_openblas_one_thread_unless_told_otherwise():
+    """hatopt's own processes run side by side; OpenBLAS threads on top spin on the same cores
+    (hatopt.entry): the command line sets one thread per process before CasADi loads (OpenBLAS
+    reads it then), and keeps a value the user set."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import importlib.abc, os, sys\n"
+            "class Watch(importlib.abc.MetaPathFinder):\n"
+            "    def find_spec(self, name, path, target=None):\n"
+            "        if name == 'casadi':\n"
+            "            print('casadi loads with', os.environ.get('OPENBLAS_NUM_THREADS'))\n"
+            "sys.meta_path.insert(0, Watch())\n"
+            "sys.argv = ['hatopt', '--help']\n"
+            "from hatopt.entry import main\n"
+            "main()\n")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    for given, expected in ((None, "1"), ("2", "2")):
+        run_env = env if given is None else {**env, "OPENBLAS_NUM_THREADS": given}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env=run_env).stdout
+        assert f"casadi loads with {expected}" in out, out
