@@ -497,12 +497,8 @@ def fit_proxies(collision: BodyCollision, max_capsules: int = 4, min_gain: float
                                sum(_piece_volume(objects[i].geometry) for i in indices), volume)
         for i in indices:
             body_of[i] = name
-    candidate = []
-    for p in collision.pairs:
-        for a in bodies[body_of[p.first]].proxies:
-            for b in bodies[body_of[p.second]].proxies:
-                if (a, b) not in candidate:
-                    candidate.append((a, b))
+    candidate = list(dict.fromkeys((a, b) for p in collision.pairs for a in bodies[body_of[p.first]].proxies
+                                   for b in bodies[body_of[p.second]].proxies))  # in order, once each
     result = ProxySet(collision, proxies, bodies, candidate, np.zeros(len(candidate)))
     rest = result.distances(collision.q_ref)
     keep = rest > rest_tolerance_m
