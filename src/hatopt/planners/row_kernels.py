@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -48,6 +49,12 @@ class RowKernels:
     def rows(self) -> int:
         return len(self.kind)
 
+    @cached_property
+    def serialized(self) -> tuple[str, ...]:
+        """The kernels' serialised forms, once (they key the compiled derivatives and the kept
+        solvers: Talos's 31 kinds took 0.4 s a run to serialise at every solve)."""
+        return tuple(f.serialize() for f in self.functions)
+
 
 _DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions by the kernels' serialised form
 
@@ -55,7 +62,7 @@ _DERIVATIVES: dict = {}  # per process: compiled (gradient, Hessian) functions b
 def kernel_derivatives(kernels: RowKernels, compile: bool = True) -> tuple[list, list, dict]:
     """Per kind, (q, p) -> (d, dd/dq) and (q, p, lam) -> triu(lam d²d/dq²) (dense upper triangle);
     compiled C from the cache when ``compile`` and a compiler allow it, else the SX functions."""
-    key = (tuple(f.serialize() for f in kernels.functions), compile and kernels.compiled_kinds())
+    key = (kernels.serialized, compile and kernels.compiled_kinds())
     if key in _DERIVATIVES:
         gradients, hessians, record = _DERIVATIVES[key]
         return gradients, hessians, {**record, "compiled_now": False}
@@ -149,8 +156,8 @@ class KernelRows:
         digest = hashlib.sha256()
         for array in (self.rows, self.nodes, self.q_offsets, self.kernels.kind, self.kernels.params):
             digest.update(np.ascontiguousarray(array).tobytes())
-        for function in self.kernels.functions:
-            digest.update(function.serialize().encode())
+        for serialized in self.kernels.serialized:
+            digest.update(serialized.encode())
         return digest.hexdigest()
 
 
