@@ -54,7 +54,7 @@ import platform
 import subprocess
 import sys
 
-from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, function_eval_keys, time_split
+from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, function_eval_keys, summed_splits, time_split
 import tempfile
 import time
 from pathlib import Path
@@ -240,7 +240,9 @@ def _run_record(prep: float, result, optimum: float, model, compiled_now: bool =
         "compiled_now": compiled_now,
         "compile_note": compile_note,
         "optimum": optimum,
-        "split": _split(result.stats),
+        # every lazy round's split, not only the last one's (a reference result has no rounds)
+        "split": summed_splits([r["split"] for r in result.solves]) if getattr(result, "solves", None)
+        else _split(result.stats),
         "_result": result,
         "_model": model,
     }
@@ -401,14 +403,17 @@ def _arm_7dof_cases(hat_file: Path, repeats: int, paths, progress, with_body: bo
     """Talos's 7-joint left arm (problems/talos_hat.yaml) at N = 50, on each of ``paths``, without
     its body's clearance rows (the solver paths compared on one NLP, as before the body); with
     ``with_body`` also once with them on the plain path (``talos_hat+body``: its lazy rounds take
-    minutes, docs/body-collision.md)."""
+    minutes, docs/body-collision.md), and once more on the file's own mesh (60 intervals: the
+    issue's "default mesh")."""
     from hatopt.problem import Discretisation as Transcription, load_problem
 
-    problem = load_problem(hat_file.parents[1] / ARM_7DOF_FILE)
-    problem = problem.model_copy(update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
+    as_filed = load_problem(hat_file.parents[1] / ARM_7DOF_FILE)
+    problem = as_filed.model_copy(update={"transcription": Transcription(intervals=ARM_7DOF_INTERVALS)})
     cases = [solve_case(problem.name, problem, repeats, progress, path, body=False)[0] for path in paths]
     if with_body:
         cases.append(solve_case(f"{problem.name}+body", problem, 1, progress, PLAIN_PATH)[0])
+        if as_filed.transcription.intervals != ARM_7DOF_INTERVALS:
+            cases.append(solve_case(f"{problem.name}+body", as_filed, 1, progress, PLAIN_PATH)[0])
     return cases
 
 
