@@ -202,3 +202,14 @@ def test_planar_scene_rows_are_kernels_with_the_symbolic_derivatives():
 
     _, _, record = row_kernels.kernel_derivatives(constraint.kernels)
     assert (record["library"] is not None) == (find_compiler() is not None), record  # compiled where it can be
+
+
+def test_a_round_without_kernel_rows_leaves_nothing_out_and_solves():
+    """Kernel values asked for, but no kernel row imposed (a lazy round far from every obstacle):
+    nothing is left to the kernels, and the solve, which then has no kernel rows, runs (it raised
+    before: the hypothesis search of tests/test_whole_problems.py found it)."""
+    from hatopt.planners.backends import solve_nlp
+
+    _, constraint, kernels, _, deferred = _lazy_round("hat_3r", 4, 0.0, 1)
+    assert not constraint.active.any() and kernels is None and not deferred.kernel_values
+    assert solve_nlp(deferred, "ipopt", 3, {"mu_strategy": "adaptive"}).iterations == 3  # (no monotone retry)

@@ -380,4 +380,6 @@ def comparison_markdown(reports: list[dict]) -> str:
                 f"| {ratio:.2f} | {p['duration_s']:g} | {mesh_intervals(report)} "
                 f"| {_fmt(p.get('iterations'), 'd')} | {len(p['violations'])} |"
             )
+    lines += ["", "Iterations: every solve that led to the optimum (the chosen warm start's lazy clearance "
+              "rounds and the refined meshes; each problem's report.md lists them); intervals: the last mesh's."]
     return "\n".join(lines) + "\n"

@@ -379,6 +379,7 @@ class Transcription:
         active = constraint.active
         self.path_kernels = constraint.kernels
         if active is None and constraint.windows is None:
+            self.kernel_values = False  # every row's expression, here at once
             self.blocks.append(_Block("clearance", constraint.function.map(self.nodes)(self.Q), lower,
                                       np.full(len(names), np.inf), "m", "node", row_names=list(names)))
             self.path_instances = (np.tile(np.arange(len(names)), self.nodes), np.repeat(np.arange(self.nodes), len(names)))
@@ -387,7 +388,10 @@ class Transcription:
             active = constraint.allowed(self.node_times(1.0))
         at_node = {}  # per node that carries imposed rows: row -> g_row there, only the imposed rows
         symbolic = active.copy()
-        if self.kernel_values:  # the kernel rows (the first ones) are evaluated by their kernels
+        # the kernel rows (the first ones) are evaluated by their kernels; with none imposed there
+        # is nothing to leave out (and no kernel rows for the solve to evaluate)
+        self.kernel_values = self.kernel_values and bool(active[: constraint.kernels.rows].any())
+        if self.kernel_values:
             symbolic[: constraint.kernels.rows] = False
         if symbolic.any():
             subsets = RowSubsets.of(constraint.function)
