@@ -294,6 +294,10 @@ def test_a_failed_default_barrier_is_solved_again_with_the_monotone_one():
     assert not retried.success and retried.status == "Maximum_Iterations_Exceeded"
     assert retried.stats["retried_monotone"] == {"status": "Maximum_Iterations_Exceeded", "iterations": 3}
     assert retried.iterations == 6
+    from hatopt.planners.collocation import solve_record
+
+    # the plan's accounting counts both attempts: one exact Hessian per iteration of either
+    assert solve_record(nlp, retried, 1, retried.solve_time_s)["split"]["calls"]["nlp_hess_l"] == 6
     chosen = solve_nlp(nlp, "ipopt", 3, {"mu_strategy": "adaptive"})
     assert "retried_monotone" not in chosen.stats and chosen.iterations == 3
     monotone = solve_nlp(nlp, "ipopt", 3, {"mu_strategy": "monotone"})

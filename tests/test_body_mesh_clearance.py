@@ -186,3 +186,26 @@ def test_the_optimum_of_the_shipped_problem_keeps_every_body_pair_apart_on_the_m
     result = gate.along(trajectory)
     assert len(result.per_pair) == 477 and result.minimum.distance_m > 0, result.minimum.label
     assert clearance_verdicts(result) == []
+
+
+def test_raising_the_bounds_in_a_window_is_raising_them_everywhere():
+    """The gate's search raises only a window of bounds (mesh_clearance.raise_bounds); on random
+    travel (nondecreasing, with flat stretches) and bounds at or above the lowest candidate, the
+    result equals raising every sample (the search then refines the same samples)."""
+    from hatopt.body.mesh_clearance import raise_bounds
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        n = int(rng.integers(2, 400))
+        steps = rng.exponential(1e-3, n) * (rng.random(n) < 0.7)  # some samples do not move
+        travel = np.cumsum(steps)
+        lowest = rng.normal(0.05, 0.05)
+        candidates = lowest + rng.exponential(0.02, n)
+        candidates[rng.random(n) < 0.2] = np.inf  # known on the meshes
+        candidates[rng.integers(n)] = lowest
+        k = int(rng.integers(n))
+        value = lowest + rng.normal(0.01, 0.03)
+        everywhere = np.maximum(candidates, value - np.abs(travel - travel[k]))
+        windowed = candidates.copy()
+        raise_bounds(windowed, travel, k, value, lowest)
+        assert np.array_equal(windowed, everywhere)

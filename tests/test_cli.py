@@ -165,7 +165,8 @@ def test_profile_prints_where_the_solve_time_went(tmp_path):
     assert 0 < split["function_eval_s"] < split["t_wall_total"] <= timings["solve_time_s"]
     assert timings["solve_time_s"] == pytest.approx(sum(s["solve_s"] for s in timings["solves"]))
     assert "the solves that led to the plan" in result.stdout and "the run's phases" in result.stdout
-    assert "mesh refinement" in json.loads((tmp_path / "tutorial_bare_arm" / "timings.json").read_text())["phases_s"]
+    phases = json.loads((tmp_path / "tutorial_bare_arm" / "timings.json").read_text())["phases_s"]
+    assert any(name.startswith("mesh refinement") for name in phases) and all(s >= 0 for s in phases.values())
 
 
 def test_the_command_line_and_a_solve_without_plots_do_not_load_matplotlib():

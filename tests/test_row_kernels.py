@@ -152,6 +152,7 @@ def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng, deferred)
     nodes = nlp.inverse_dynamics_rows()
     ours = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, kernels)
     symbolic = _derivatives(x, p, nlp.objective, g, nlp.first_path_row, nodes, None)
+    assert deferred.kernel_values and not nlp.kernel_values
     xd, g_placeholders = deferred.variables(), deferred.constraints()[0]
     left_out = _derivatives(xd, deferred.parameters(), deferred.objective, g_placeholders, deferred.first_path_row,
                             deferred.inverse_dynamics_rows(), deferred.kernel_rows(), kernel_values=True)
@@ -168,8 +169,8 @@ def _assert_split_derivatives_are_the_symbolic_ones(nlp, kernels, rng, deferred)
         assert np.abs(hess_ref).max() > 1.0 and np.allclose(hess, hess_ref, rtol=1e-10, atol=1e-11)
         g_ref = np.array(ca.Function("g", [x, p], [g])(xv, pv)).ravel()
         g_ours, jac_ours = left_out["jac_g"](xv, pv)
-        assert np.array(ca.Function("g", [xd, deferred.parameters()], [g_placeholders])(xv, pv))[kernel_slice].max() \
-            == 0.0 < np.abs(g_ref[kernel_slice]).max()  # placeholders there, the kernels fill them in
+        placeholders = np.array(ca.Function("g", [xd, deferred.parameters()], [g_placeholders])(xv, pv))[kernel_slice]
+        assert np.all(placeholders == 0.0) and np.abs(g_ref[kernel_slice]).min() > 0  # the kernels fill them in
         assert np.allclose(np.array(g_ours).ravel(), g_ref, rtol=1e-12, atol=1e-13)
         problem = left_out["problem"]  # the g that Ipopt evaluates alone (nlp_g)
         g_alone = ca.Function("nlp_g", [problem["x"], problem["p"]], [problem["g"]])(xv, pv)
@@ -213,3 +214,23 @@ def test_a_round_without_kernel_rows_leaves_nothing_out_and_solves():
     _, constraint, kernels, _, deferred = _lazy_round("hat_3r", 4, 0.0, 1)
     assert not constraint.active.any() and kernels is None and not deferred.kernel_values
     assert solve_nlp(deferred, "ipopt", 3, {"mu_strategy": "adaptive"}).iterations == 3  # (no monotone retry)
+
+
+def test_kernel_rows_identity_tells_their_rows_and_nodes_apart():
+    """The kept solver's key for transcriptions that leave their kernel rows to the kernels
+    (backends._cached_solver): the same count of rows at other nodes, or other rows, is another NLP."""
+    _, constraint, kernels, _, _ = _lazy_round("hat_3r", 6, 0.33, 3)
+    moved = replace(kernels, nodes=np.roll(kernels.nodes, 1))
+    swapped = replace(kernels, rows=np.roll(kernels.rows, 1))
+    assert len({kernels.identity(), moved.identity(), swapped.identity()}) == 3
+    assert replace(kernels).identity() == kernels.identity()
+
+
+def test_a_solve_that_cannot_evaluate_left_out_rows_refuses():
+    """A transcription that left its kernel rows to the kernels, given to a solve without the
+    split derivatives (a limited-memory Hessian here), raises instead of solving with zeros there."""
+    from hatopt.planners.backends import solve_nlp
+
+    _, _, _, _, deferred = _lazy_round("hat_3r", 6, 0.33, 3)
+    with pytest.raises(ValueError, match="kernel rows' values"):
+        solve_nlp(deferred, "ipopt", 3, {"hessian_approximation": "limited-memory"})

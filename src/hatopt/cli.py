@@ -362,7 +362,8 @@ def _duration_words(problem) -> str:
               help="NLP solver, over the file's solver.backend (default: the file's, else ipopt).")
 @click.option("--compile/--no-compile", "compile_", default=None,
               help="Compile the NLP's functions to C (cached on disk), over the file's solver.compile.")
-@click.option("--profile", is_flag=True, help="Print where the optimiser's solve time went (function by function).")
+@click.option("--profile", is_flag=True, help="Print where the optimiser's solve time went (function by function, "
+              "over every solve that led to the plan), each of those solves, and the run's phases.")
 @click.option("--check", is_flag=True,
               help="Re-solve the optimum on twice its mesh with Radau 3; report.json's optimality_check.")
 @_budget_option

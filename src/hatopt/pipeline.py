@@ -203,6 +203,7 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
     phases.end("optimiser on the file's mesh" + (" (every start)" if problem.multistart is not None else ""))
     if problem.refine is not None:
         refine = problem.refine
+        beside = refined is not None  # refined beside the last starts, inside the phase above
         if refined is None:
             stage("refining the mesh")
             refined = solve_refined(task, chosen.trajectory, refine.tolerance, refine.max_rounds,
@@ -211,7 +212,7 @@ def plan(task: Task, goal, on_iteration=None, judge_baseline: bool = True, check
         extra["refinement"] = {"converged": refined.converged, "tolerance": refine.tolerance,
                                "rounds": refined.history, "intervals": len(refined.fractions),
                                **({"stopped": refined.stopped} if not refined.converged else {})}
-        phases.end("mesh refinement")
+        phases.end("mesh refinement" + (" (done beside the starts, above)" if beside else ""))
     else:
         result = chosen
 

@@ -212,12 +212,8 @@ class MeshGate:
                 inside += best <= 0 or value <= 0
                 if value < best:
                     best, best_k = value, k
-            if travel is not None and value > bound:
-                reach = value - bound
-                lo = int(travel.searchsorted(travel[k] - reach, "right"))
-                hi = int(travel.searchsorted(travel[k] + reach, "left"))
-                window = candidates[lo:hi]
-                np.maximum(window, value - np.abs(travel[lo:hi] - travel[k]), out=window)
+            if travel is not None:
+                raise_bounds(candidates, travel, k, value, bound)
         return float(best), best_k
 
     def _hull(self, pair: Pair, placed, k: int) -> float:
@@ -301,6 +297,20 @@ class _Placements:
         if made is None:
             made = self._transforms[i, k] = coal.Transform3s(self._rot[i][k], self._pos[i][k])
         return made
+
+
+def raise_bounds(candidates: np.ndarray, travel: np.ndarray, k: int, value: float, lowest: float) -> None:
+    """Raise every sample's bound to ``value - |travel_j - travel_k|`` where that is higher, in
+    place, given that none of ``candidates`` is below ``lowest``: only samples with
+    |travel_j - travel_k| < value - lowest can change, a window of the nondecreasing travel
+    (bisection; widened a little for rounding: raising over more samples is always right)."""
+    if not value > lowest:
+        return
+    reach = (value - lowest) * (1 + 1e-9) + 1e-12
+    lo = int(travel.searchsorted(travel[k] - reach, "right"))
+    hi = int(travel.searchsorted(travel[k] + reach, "left"))
+    window = candidates[lo:hi]
+    np.maximum(window, value - np.abs(travel[lo:hi] - travel[k]), out=window)
 
 
 def _transform(M: pin.SE3) -> coal.Transform3s:

@@ -385,10 +385,14 @@ class _Kept:
 
 
 def forget_solvers() -> None:
-    """Drop the solvers kept by this process (the next solve builds, or loads, its own)."""
+    """Drop the solvers kept by this process (the next solve builds, or loads, its own), and the
+    path constraints' row subsets (``collocation.RowSubsets.of``)."""
+    from hatopt.planners.collocation import forget_row_subsets
+
     _SOLVERS.clear()
     _PATH_ROW_SOLVERS.clear()
     _BASE_DERIVATIVES.clear()
+    forget_row_subsets()
 
 
 # derivatives of the part of an NLP without path rows, by a hash of that part (see _derivatives)
@@ -603,7 +607,9 @@ def _solve_with_retry(nlp, backend: Backend, max_iter: int, options: dict, on_it
         return first
     again = _solve_nlp_once(nlp, backend, max_iter, {**options, "mu_strategy": "monotone"}, on_iteration, compile,
                             multipliers)
-    again.stats = {**again.stats, "retried_monotone": {"status": first.status, "iterations": first.iterations}}
+    # the first attempt's time split beside (not in the report's record: it is the machine's)
+    again.stats = {**again.stats, "retried_monotone": {"status": first.status, "iterations": first.iterations},
+                   "retried_split": time_split(first.stats)}
     again.iterations += first.iterations
     again.solve_time_s += first.solve_time_s
     again.build_time_s += first.build_time_s

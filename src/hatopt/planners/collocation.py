@@ -41,7 +41,8 @@ import numpy as np
 
 from hatopt import forked
 from hatopt.planners import mesh_duals, race
-from hatopt.planners.backends import BACKENDS, NlpSolution, evaluates_kernel_values, solve_nlp, time_split
+from hatopt.planners.backends import (BACKENDS, NlpSolution, evaluates_kernel_values, solve_nlp, summed_splits,
+                                      time_split)
 from hatopt.planners.layouts import LAYOUTS, Plain
 from hatopt.model.symbolic import SymbolicModel
 from hatopt.planners.node_derivatives import NodeRows, inverse_dynamics_functions
@@ -127,6 +128,11 @@ MAX_KEPT_SUBSET_FUNCTIONS = 2000  # and each at most this many subsets' function
 _ROW_SUBSETS: list = []
 
 
+def forget_row_subsets() -> None:
+    """Drop the kept row subsets (:meth:`RowSubsets.of`; ``backends.forget_solvers`` calls it)."""
+    _ROW_SUBSETS.clear()
+
+
 class RowSubsets:
     """Functions of q giving only some rows of an SX path-constraint function, one per row subset.
 
@@ -203,10 +209,15 @@ class CollocationResult:
 
 
 def solve_record(nlp, sol: NlpSolution, round_: int, solve_s: float, raced: bool = False) -> dict:
-    """One solve's entry in :attr:`CollocationResult.solves`."""
+    """One solve's entry in :attr:`CollocationResult.solves`: a solve retried with the monotone
+    barrier counts both attempts (iterations, seconds, split); a raced round, the race's wall
+    time and the winner's iterations and split (the loser's work is the race's cost)."""
+    stats = sol.stats or {}
+    split = time_split(stats)
+    if stats.get("retried_split"):
+        split = summed_splits([split, stats["retried_split"]])
     return {"intervals": int(nlp.N), "round": round_, "constraints": int(np.size(sol.g)),
-            "iterations": int(sol.iterations), "solve_s": float(solve_s), "raced": raced,
-            "split": time_split(sol.stats or {})}
+            "iterations": int(sol.iterations), "solve_s": float(solve_s), "raced": raced, "split": split}
 
 
 def pose_error(sym: SymbolicModel, frame: str, q, position, rotation, oriented: bool, planar: bool):

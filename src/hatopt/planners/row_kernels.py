@@ -155,7 +155,9 @@ class KernelRows:
         NLPs whose kernel rows' values are left to the kernels differ in nothing else."""
         digest = hashlib.sha256()
         for array in (self.rows, self.nodes, self.q_offsets, self.kernels.kind, self.kernels.params):
-            digest.update(np.ascontiguousarray(array).tobytes())
+            array = np.ascontiguousarray(array)
+            digest.update(f"{array.dtype.str}{array.shape}".encode())  # the bytes alone could read two ways
+            digest.update(array.tobytes())
         for serialized in self.kernels.serialized:
             digest.update(serialized.encode())
         return digest.hexdigest()
