@@ -114,10 +114,10 @@ def signal_at_line(command: list, pattern: str, signum: int, env: dict | None = 
     return process.returncode, lines, process.stdout.read()
 
 
-def run_cli(*args, cwd=None):
+def run_cli(*args, cwd=None, timeout: float = 600):
     """Run ``python -m hatopt ARGS`` as a user would; return the CompletedProcess."""
     return subprocess.run([sys.executable, "-m", "hatopt", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
+                          cwd=cwd, timeout=timeout)
 
 
 @pytest.fixture(scope="session")

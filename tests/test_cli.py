@@ -140,7 +140,8 @@ def test_compare_writes_a_table_across_problems(tmp_path):
 @pytest.mark.slow
 def test_compare_on_every_shipped_problem(tmp_path):
     files = sorted((ROOT / "problems").glob("*.yaml"))
-    result = run_cli("compare", *files, "--out", tmp_path)
+    # 3 min 13 s alone (G1 2 min of it); beside the other slow tests on two cores it passed 600 s
+    result = run_cli("compare", *files, "--out", tmp_path, timeout=1800)
     # every optimum feasible, talos_hat's too (tests/test_spatial.py)
     assert result.returncode == 0, result.stderr
     table = (tmp_path / "comparison.md").read_text()
