@@ -54,7 +54,7 @@ import platform
 import subprocess
 import sys
 
-from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, function_eval_keys, summed_splits, time_split
+from hatopt.planners.backends import BACKENDS, FUNCTION_EVAL_KEYS, function_eval_keys, time_split
 import tempfile
 import time
 from pathlib import Path
@@ -241,8 +241,7 @@ def _run_record(prep: float, result, optimum: float, model, compiled_now: bool =
         "compile_note": compile_note,
         "optimum": optimum,
         # every lazy round's split, not only the last one's (a reference result has no rounds)
-        "split": summed_splits([r["split"] for r in result.solves]) if getattr(result, "solves", None)
-        else _split(result.stats),
+        "split": result.total_split if hasattr(result, "total_split") else _split(result.stats),
         "_result": result,
         "_model": model,
     }

@@ -266,13 +266,10 @@ def solve(problem: Problem, on_iteration=None, *, source: str | None = None, on_
     planners = {"baseline": planner_entry(plans.baseline_verdict, baseline_record),
                 "collocation": planner_entry(plans.verdict, record)}
     report = build_report(problem, source, planners, {**plans.extra, **({"warnings": hints} if hints else {})})
-    from hatopt.planners.backends import summed_splits, time_split
-
-    split = summed_splits([s["split"] for s in optimum.solves]) if optimum.solves else time_split(optimum.stats)
     solves = [{k: s[k] for k in ("intervals", "round", "constraints", "iterations", "solve_s", "raced")}
               for s in optimum.solves]
     timings = {"planners": {"baseline": baseline_times,
-                            "collocation": {**times, "split": split, **({"solves": solves} if solves else {})}},
+                            "collocation": {**times, "split": optimum.total_split, **({"solves": solves} if solves else {})}},
                **plans.timings, "wall_time_s": time.perf_counter() - started}
     return Result(problem, source, report, timings,
                   PlannerResult("baseline", plans.baseline.trajectory, plans.baseline_verdict, baseline_record),

@@ -207,6 +207,11 @@ class CollocationResult:
         """The seconds of every solve that led to this result (a race: its wall time)."""
         return sum(record["solve_s"] for record in self.solves) if self.solves else self.solve_time_s
 
+    @property
+    def total_split(self) -> dict:
+        """``backends.time_split`` summed over every solve that led to this result."""
+        return summed_splits([record["split"] for record in self.solves]) if self.solves else time_split(self.stats)
+
 
 def solve_record(nlp, sol: NlpSolution, round_: int, solve_s: float, raced: bool = False) -> dict:
     """One solve's entry in :attr:`CollocationResult.solves`: a solve retried with the monotone
@@ -850,7 +855,7 @@ def transcribe_and_solve(
         mask = hull.initial_mask(task.model, warm_start, _knots(fractions / np.sum(fractions), warm_start.duration))
     else:
         mask = None
-    spent = {"build": 0.0, "solve": 0.0, "iterations": 0}
+    build_s = 0.0
     first = (warm_start, scales)  # where a round restarts when the last one went through the body
     # the next round's candidates: (whether it restarts from ``first``, and its rows, warm start,
     # scales, the last round's NLP and solution whose multipliers warm-start it); two when a race
@@ -860,21 +865,18 @@ def transcribe_and_solve(
     for round_ in range(1, 100):
         prepared = [_prepare_round(task, scheme, fractions, mask, backend, options, solver, lazy, duals, *candidate)
                     for _, candidate in candidates]
-        spent["build"] += time.perf_counter() - t_build
+        build_s += time.perf_counter() - t_build
         if len(prepared) == 1:
             (nlp, solve), constraint = prepared[0], candidates[0][1][0]
             sol = solve(on_iteration)
-            spent["build"] += sol.build_time_s
-            spent["solve"] += sol.solve_time_s
             solves.append(solve_record(nlp, sol, round_, sol.solve_time_s))
         else:
             index, sol, record = _race(prepared, round_, [restart for restart, _ in candidates])
             races.append(record)
             nlp, constraint = prepared[index][0], candidates[index][1][0]
-            spent["build"] += sol.build_time_s
-            spent["solve"] += record["wall_s"] - sol.build_time_s  # the race's wall time, not one entrant's
+            # the race's wall time, not one entrant's
             solves.append(solve_record(nlp, sol, round_, record["wall_s"] - sol.build_time_s, raced=True))
-        spent["iterations"] += sol.iterations
+        build_s += sol.build_time_s
         trajectory = nlp.trajectory(sol.x)
         if not (lazy or lazy_limits) or not sol.success:
             break
@@ -895,13 +897,14 @@ def transcribe_and_solve(
         candidates = [(restart, (rows_, *first, None) if restart else (rows_, trajectory, nlp.scales, (nlp, sol)))
                       for rows_, restart in choices]
     if round_ > 1:  # the effort of every round, not only the last
-        sol = dataclasses.replace(sol, solve_time_s=spent["solve"], iterations=spent["iterations"])
+        sol = dataclasses.replace(sol, solve_time_s=sum(r["solve_s"] for r in solves),
+                                  iterations=sum(r["iterations"] for r in solves))
     violations = [] if sol.success else nlp.violations(sol.g, 1e-6, sol.x)
     return CollocationResult(
         trajectory=trajectory,
         solution=sol,
         backend=backend.name,
-        build_time_s=spent["build"],
+        build_time_s=build_s,
         constraint_violations=violations,
         scales=nlp.scales,
         clearance_rows=None if constraint is None else {
